@@ -1,0 +1,340 @@
+"""Model files (TOML) → a typed, validated configuration.
+
+A model file has the sections ``[binaries]``, ``[planets]``, ``[gaia]``, ``[forecast]`` (and
+``[priors]`` for inference, see :mod:`gaiacbp.likelihood`); every assumption of the forward model
+is a named setting (:data:`SCHEMA`). A file may say ``extends = "other.toml"`` (relative to
+itself) and then gives only what differs. ``--set section.key=value`` overrides apply last.
+Every error is a :class:`ConfigError` whose one-line message names the file, the key and what
+was expected; an unknown key suggests the nearest valid one.
+"""
+
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .massfunction import MassFunction
+from .population import BinaryPopulation
+from .precision import MISSIONS, PRECISION_MODELS, get_mission, scaled_n_meas
+
+
+class ConfigError(ValueError):
+    """A model file or override that cannot be used; the message is one line for the user."""
+
+
+@dataclass(frozen=True)
+class Setting:
+    kind: type
+    default: Any
+    check: str = ""  # "pos", "nonneg", "frac", "gt1", or a '|'-separated set of choices
+    optional: bool = False
+
+
+_INF = float("inf")
+
+SCHEMA: dict[str, dict[str, Setting]] = {
+    "binaries": {
+        "density_pc3": Setting(float, 0.016711, "pos"),
+        "binary_fraction": Setting(float, 0.135, "frac"),
+        "m1_min": Setting(float, 0.6, "pos"),
+        "m1_max": Setting(float, 1.3, "pos"),
+        "m1_slope": Setting(float, -2.35),
+        "q_min": Setting(float, 0.05, "frac"),
+        "q_mean": Setting(float, 0.45, "frac"),
+        "q_sigma": Setting(float, 0.20, "pos"),
+        "twin_fraction": Setting(float, 0.2, "frac"),
+        "q_twin_min": Setting(float, 0.8, "frac"),
+        "logp_mean": Setting(float, 4.8),
+        "logp_sigma": Setting(float, 2.3, "pos"),
+        "p_min_day": Setting(float, 1.0, "pos"),
+        "p_max_day": Setting(float, 3652.5, "pos"),
+    },
+    "planets": {
+        "occurrence": Setting(float, 0.10, "frac"),
+        "period_ratio": Setting(float, 6.0, "gt1"),
+        "mass_slope": Setting(float, -0.31),
+        "mass_min_mj": Setting(float, 0.31, "pos"),
+        "mass_max_mj": Setting(float, 30.0, "pos"),
+        "mass_cap_mj": Setting(float, 30.0, "pos"),
+        "mass_edge_slope": Setting(float, _INF, "pos"),
+        "sigma_phi_deg": Setting(float, 10.0, "pos"),
+        "isotropic_fraction": Setting(float, 0.0, "frac"),
+    },
+    "gaia": {
+        "mission": Setting(str, "nominal", "|".join(MISSIONS)),
+        "duration_yr": Setting(float, None, "pos", optional=True),
+        "n_meas": Setting(int, None, "pos", optional=True),
+        "precision": Setting(str, "paper2015", "|".join(PRECISION_MODELS)),
+        "colour_term": Setting(bool, True),
+        "precision_scale": Setting(float, 1.0, "pos"),
+        "snr_threshold": Setting(float, 20.0, "pos"),
+    },
+    "forecast": {
+        "r_max_pc": Setting(float, 200.0, "pos"),
+        "shell_width_pc": Setting(float, 5.0, "pos"),
+        "placement": Setting(str, "outer", "outer|uniform"),
+        "n_binaries": Setting(int, 40000, "pos"),
+        "min_per_shell": Setting(int, 1000, "pos"),
+        "n_batches": Setting(int, 20, "gt1"),
+        "seed": Setting(int, 0, "nonneg"),
+        "resolve_sep_mas": Setting(float, 30.0, "pos"),
+        "resolve_delta_g": Setting(float, 2.0, "pos"),
+        "binary_snr": Setting(float, 100.0, "pos"),
+    },
+}
+
+
+def _check(name: str, s: Setting, value: Any, where: str) -> Any:
+    if value is None and s.optional:
+        return None
+    if s.kind is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: {name} = {value!r}: expected true or false")
+        return value
+    if s.kind is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where}: {name} = {value!r}: expected an integer")
+    elif s.kind is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(f"{where}: {name} = {value!r}: expected a number")
+        value = float(value)
+        if math.isnan(value):
+            raise ConfigError(f"{where}: {name} = nan: expected a number")
+    elif s.kind is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}: {name} = {value!r}: expected a string")
+    c = s.check
+    bad = None
+    if c == "pos" and not value > 0:
+        bad = "a value > 0"
+    elif c == "nonneg" and not value >= 0:
+        bad = "a value >= 0"
+    elif c == "frac" and not 0 <= value <= 1:
+        bad = "a value in [0, 1]"
+    elif c == "gt1" and not value > 1:
+        bad = "a value > 1"
+    elif "|" in c and value not in c.split("|"):
+        bad = "one of " + ", ".join(c.split("|"))
+    if bad:
+        raise ConfigError(f"{where}: {name} = {value!r}: expected {bad}")
+    return value
+
+
+def _suggest(name: str, valid: list[str]) -> str:
+    near = difflib.get_close_matches(name, valid, n=1, cutoff=0.5)
+    return f"; did you mean {near[0]!r}?" if near else f"; valid: {', '.join(valid)}"
+
+
+def _flatten(data: dict, where: str, schema: dict) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for sec, body in data.items():
+        if sec in ("extends", "title", "description"):
+            continue
+        if sec not in schema:
+            raise ConfigError(f"{where}: unknown section [{sec}]" + _suggest(sec, list(schema)))
+        if not isinstance(body, dict):
+            raise ConfigError(f"{where}: {sec} must be a table [{sec}]")
+        for key, value in body.items():
+            full = f"{sec}.{key}"
+            if key not in schema[sec]:
+                valid = [f"{sec}.{k}" for k in schema[sec]]
+                raise ConfigError(f"{where}: unknown setting {full}" + _suggest(full, valid))
+            out[full] = value
+    return out
+
+
+def _read_toml(path: Path, chain: tuple[Path, ...], schema: dict) -> tuple[dict, dict]:
+    """Flat settings of ``path`` with its ``extends`` chain applied, and the file's metadata."""
+    if not path.is_file():
+        raise ConfigError(f"{path}: model file not found")
+    try:
+        data = tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+    flat: dict[str, Any] = {}
+    parent = data.get("extends")
+    if parent is not None:
+        if not isinstance(parent, str):
+            raise ConfigError(f"{path}: extends = {parent!r}: expected a file name")
+        ppath = (path.parent / parent).resolve()
+        if ppath in chain:
+            raise ConfigError(f"{path}: extends {parent!r} which extends it back (cycle)")
+        if not ppath.is_file():
+            raise ConfigError(f"{path}: extends {parent!r}, which does not exist ({ppath})")
+        flat, _ = _read_toml(ppath, (*chain, ppath), schema)
+    flat.update(_flatten(data, str(path), schema))
+    meta = {k: data[k] for k in ("title", "description") if k in data}
+    return flat, meta
+
+
+def parse_override(text: str, schema: dict) -> tuple[str, Any]:
+    """Parse ``section.key=value`` (value in TOML syntax, bare words taken as strings)."""
+    if "=" not in text:
+        raise ConfigError(f"--set {text!r}: expected section.key=value")
+    key, raw = (t.strip() for t in text.split("=", 1))
+    if "." not in key:
+        raise ConfigError(f"--set {text!r}: expected section.key=value")
+    sec, name = key.split(".", 1)
+    valid = [f"{s}.{k}" for s in schema for k in schema[s]]
+    if sec not in schema or name not in schema[sec]:
+        raise ConfigError(f"--set: unknown setting {key}" + _suggest(key, valid))
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    if raw.lower() in ("inf", "+inf"):
+        value = _INF
+    return key, value
+
+
+@dataclass(frozen=True)
+class GaiaConfig:
+    """What Gaia measures: mission length, N_m, σ_m model and the S/N criterion."""
+
+    mission: str
+    duration_yr: float
+    n_meas: int
+    precision: str
+    colour_term: bool
+    precision_scale: float
+    snr_threshold: float
+
+    @property
+    def duration_day(self) -> float:
+        return self.duration_yr * 365.25
+
+
+@dataclass(frozen=True)
+class PlanetConfig:
+    """The planet population: occurrence, period ratio, mass function, mutual inclinations."""
+
+    occurrence: float
+    period_ratio: float
+    mass_slope: float
+    mass_min_mj: float
+    mass_max_mj: float
+    mass_cap_mj: float
+    mass_edge_slope: float
+    sigma_phi_deg: float
+    isotropic_fraction: float
+
+    def mass_function(self) -> MassFunction:
+        return MassFunction(
+            self.mass_slope, self.mass_min_mj, self.mass_max_mj, self.mass_cap_mj,
+            self.mass_edge_slope,
+        )
+
+
+@dataclass(frozen=True)
+class ForecastConfig:
+    """The paper's shell computation and its Monte-Carlo sample."""
+
+    r_max_pc: float
+    shell_width_pc: float
+    placement: str
+    n_binaries: int
+    min_per_shell: int
+    n_batches: int
+    seed: int
+    resolve_sep_mas: float
+    resolve_delta_g: float
+    binary_snr: float
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """A validated model: binaries, planets, Gaia, forecast settings (and priors if any)."""
+
+    binaries: BinaryPopulation
+    planets: PlanetConfig
+    gaia: GaiaConfig
+    forecast: ForecastConfig
+    source: str = "<defaults>"
+    title: str = ""
+    settings: tuple[tuple[str, Any], ...] = ()
+
+    def as_dict(self) -> dict[str, Any]:
+        return dict(self.settings)
+
+
+def build(flat: dict[str, Any], where: str, meta: dict | None = None) -> ModelConfig:
+    """Validate flat ``section.key`` settings (defaults filled in) into a :class:`ModelConfig`."""
+    values: dict[str, dict[str, Any]] = {}
+    for sec, keys in SCHEMA.items():
+        values[sec] = {}
+        for key, s in keys.items():
+            full = f"{sec}.{key}"
+            values[sec][key] = _check(full, s, flat.get(full, s.default), where)
+    b, p, g, f = values["binaries"], values["planets"], values["gaia"], values["forecast"]
+    for lo, hi, sec in (("m1_min", "m1_max", b), ("p_min_day", "p_max_day", b)):
+        if not sec[hi] > sec[lo]:
+            raise ConfigError(f"{where}: binaries.{hi} = {sec[hi]}: expected > binaries.{lo}")
+    if not p["mass_cap_mj"] > p["mass_min_mj"]:
+        raise ConfigError(
+            f"{where}: planets.mass_cap_mj = {p['mass_cap_mj']}: expected > planets.mass_min_mj"
+        )
+    if not p["mass_max_mj"] > p["mass_min_mj"]:
+        raise ConfigError(
+            f"{where}: planets.mass_max_mj = {p['mass_max_mj']}: expected > planets.mass_min_mj"
+        )
+    mission = get_mission(g["mission"])
+    duration = g["duration_yr"] if g["duration_yr"] is not None else mission.duration_yr
+    if g["n_meas"] is not None:
+        n_meas = g["n_meas"]
+    elif g["duration_yr"] is not None:
+        n_meas = scaled_n_meas(duration)
+    else:
+        n_meas = mission.n_meas
+    gaia = GaiaConfig(g["mission"], duration, n_meas, g["precision"], g["colour_term"],
+                      g["precision_scale"], g["snr_threshold"])
+    settings = tuple((f"{s}.{k}", v) for s in values for k, v in values[s].items())
+    return ModelConfig(
+        binaries=BinaryPopulation(**b),
+        planets=PlanetConfig(**p),
+        gaia=gaia,
+        forecast=ForecastConfig(**f),
+        source=where,
+        title=(meta or {}).get("title", ""),
+        settings=settings,
+    )
+
+
+def load_model(path: str | Path | None = None, overrides: list[str] | tuple[str, ...] = ()
+               ) -> ModelConfig:
+    """Read a model file (default: the packaged ``sahlmann2015.toml``) with ``--set`` overrides."""
+    p = Path(path) if path is not None else default_model_path()
+    flat, meta = _read_toml(p.resolve(), (p.resolve(),), SCHEMA)
+    for text in overrides:
+        key, value = parse_override(text, SCHEMA)
+        flat[key] = value
+    return build(flat, str(p), meta)
+
+
+def models_dir() -> Path:
+    """The ``models/`` folder: next to the source tree, or installed with the package."""
+    here = Path(__file__).resolve()
+    for cand in (here.parents[2] / "models", here.parent / "models"):
+        if cand.is_dir():
+            return cand
+    raise ConfigError("cannot find the models/ folder; pass --model FILE")
+
+
+def default_model_path() -> Path:
+    return models_dir() / "sahlmann2015.toml"
+
+
+__all__ = [
+    "SCHEMA",
+    "ConfigError",
+    "ForecastConfig",
+    "GaiaConfig",
+    "ModelConfig",
+    "PlanetConfig",
+    "build",
+    "default_model_path",
+    "load_model",
+    "models_dir",
+    "parse_override",
+]

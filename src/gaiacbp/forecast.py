@@ -1,0 +1,241 @@
+r"""The paper's yield forecast: detections per 5-pc shell out to 200 pc (Sahlmann et al. 2015, Sect. 3).
+
+For shell s (radii r_in, r_out):
+
+.. math::
+    N_{★,s} = ρ \tfrac{4π}{3}(r_{out}^3 − r_{in}^3),\quad
+    N_{bin,s} = N_{★,s}\, f_{bin}\, F_P(T/k),\quad N_{p,s} = η N_{bin,s},\quad
+    N_{CBP,s} = N_{p,s}\, \bar r_{det,s},
+
+with F_P the fraction of binary periods below T/k (the planet period k P_bin must be covered by
+the mission) and r̄_det,s the mean over the shell's synthetic binaries of S(M_lim | Λ),
+computed by :func:`gaiacbp.selection.expected_yield` — the same function the likelihood uses.
+Binaries are placed at the shell's outer radius (the paper's conservative choice) or uniformly
+in volume within it (``forecast.placement``).
+
+Monte-Carlo sample: each shell gets its own accessible binaries, ``n_binaries`` in all in
+proportion to N_bin,s but at least ``min_per_shell``. The sample is split into ``n_batches``
+interleaved batches; the Monte-Carlo standard error of a total is the scatter of the batch
+estimates over √n_batches.
+
+Also per shell: ``r_resolved``, the fraction of binaries with projected separation > 30 mas and
+ΔG < 2 (which Gaia may resolve), and ``r_snr100``, the fraction whose own photocentre orbit has
+S/N > 100.
+"""
+
+import math
+from dataclasses import dataclass
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .config import GaiaConfig, ModelConfig
+from .orbits import binary_signals, snr
+from .photometry import distance_modulus
+from .population import draw_binaries, period_fraction
+from .precision import sigma_m
+from .selection import compress, detection_sum, mass_grid, mass_limits
+
+CUMULATIVE_RADII_PC: tuple[float, ...] = (50.0, 100.0, 150.0, 200.0)
+
+
+def survey_sigma_m(g_mag, vi, gaia: GaiaConfig):
+    """σ_m [µas] of binaries of system magnitude ``g_mag`` and colour ``vi`` under ``gaia``."""
+    return sigma_m(g_mag, vi if gaia.colour_term else None, model=gaia.precision,
+                   scale=gaia.precision_scale)
+
+
+@dataclass(frozen=True)
+class ShellPlan:
+    """Static layout of the forecast: shells and the Monte-Carlo sample per shell."""
+
+    r_in: np.ndarray
+    r_out: np.ndarray
+    n_star: np.ndarray
+    n_bin_acc: np.ndarray
+    n_sample: np.ndarray
+    shell_of: np.ndarray  # shell index of every sampled binary
+    batch_of: np.ndarray  # batch index of every sampled binary
+    p_max_day: float
+
+
+def plan_shells(model: ModelConfig) -> ShellPlan:
+    f, b, p, g = model.forecast, model.binaries, model.planets, model.gaia
+    n_shell = int(round(f.r_max_pc / f.shell_width_pc))
+    r_out = f.shell_width_pc * np.arange(1, n_shell + 1)
+    r_in = r_out - f.shell_width_pc
+    n_star = b.density_pc3 * 4.0 / 3.0 * math.pi * (r_out**3 - r_in**3)
+    p_max = g.duration_day / p.period_ratio
+    frac = float(period_fraction(b, p_max))
+    if frac <= 0.0:
+        raise ValueError(
+            f"no accessible binaries: planet period {p.period_ratio} x P_bin never fits in "
+            f"{g.duration_yr} yr for P_bin >= {b.p_min_day} d"
+        )
+    n_bin_acc = n_star * b.binary_fraction * frac
+    share = f.n_binaries * n_bin_acc / n_bin_acc.sum()
+    n_sample = np.maximum(f.min_per_shell, np.round(share)).astype(int)
+    shell_of = np.repeat(np.arange(n_shell), n_sample)
+    batch_of = np.concatenate([np.arange(n) % f.n_batches for n in n_sample])
+    return ShellPlan(r_in, r_out, n_star, n_bin_acc, n_sample, shell_of, batch_of, p_max)
+
+
+@partial(jax.jit, static_argnames=("model", "n_total", "n_shell", "edges_key"))
+def _shell_sums(key, mf, eta, r_in, r_out, shell_of, batch_of, *, model, n_total, n_shell,
+                edges_key):
+    f, g, p = model.forecast, model.gaia, model.planets
+    k_bin, k_r = jax.random.split(key)
+    bins = draw_binaries(k_bin, model.binaries, n_total,
+                         p_max_day=g.duration_day / p.period_ratio)
+    lo, hi = r_in[shell_of], r_out[shell_of]
+    if f.placement == "outer":
+        d = hi
+    else:
+        u = jax.random.uniform(k_r, (n_total,))
+        d = (lo**3 + u * (hi**3 - lo**3)) ** (1.0 / 3.0)
+    m_bin = bins["m1"] + bins["m2"]
+    sig = survey_sigma_m(bins["abs_g"] + distance_modulus(d), bins["vi"], g)
+    m_lim, acc = mass_limits(m_bin, bins["p_bin"], d, sig, g.n_meas,
+                             period_ratio=p.period_ratio, snr_threshold=g.snr_threshold,
+                             duration_day=g.duration_day)
+    edges = jnp.asarray(edges_key)
+    n_batch = f.n_batches
+    cs = compress(m_lim, acc, edges, segments=batch_of * n_shell + shell_of,
+                  n_segments=n_batch * n_shell)
+    det = detection_sum(cs, mf).reshape(n_batch, n_shell)
+    # binaries' own signals: resolvability and photocentre S/N
+    sig_b = binary_signals(bins["m1"], bins["m2"], bins["p_bin"], d, bins["beta"])
+    cos_u, sin_u = jnp.cos(bins["phase"]), jnp.sin(bins["phase"])
+    sep = sig_b["a_rel_mas"] * jnp.sqrt(cos_u**2 + (bins["cos_i"] * sin_u) ** 2)
+    resolved = (sep > f.resolve_sep_mas) & (bins["delta_g"] < f.resolve_delta_g)
+    strong = snr(sig_b["alpha_uas"], sig, g.n_meas) > f.binary_snr
+
+    def per_shell(x):
+        return jax.ops.segment_sum(x.astype(float), shell_of, num_segments=n_shell)
+
+    return eta * det, per_shell(resolved), per_shell(strong), bins, m_lim, d
+
+
+@dataclass(frozen=True)
+class Forecast:
+    """Result of :func:`run_forecast`: per-shell arrays and totals (plain floats)."""
+
+    shell_in_pc: np.ndarray
+    shell_out_pc: np.ndarray
+    n_star: np.ndarray
+    n_bin_acc: np.ndarray
+    n_planet: np.ndarray
+    r_det_mean: np.ndarray
+    n_detected: np.ndarray
+    r_resolved: np.ndarray
+    r_snr100: np.ndarray
+    total_detected: float
+    total_detected_mc_err: float
+    cumulative_detected: dict[str, float]
+    n_sample: np.ndarray
+    model: ModelConfig
+
+    @property
+    def n_bin_acc_total(self) -> float:
+        return float(self.n_bin_acc.sum())
+
+    @property
+    def n_planet_total(self) -> float:
+        return float(self.n_planet.sum())
+
+    @property
+    def n_star_total(self) -> float:
+        return float(self.n_star.sum())
+
+    def to_json(self) -> dict:
+        keys = ("n_star", "n_bin_acc", "n_planet", "r_det_mean", "n_detected", "r_resolved",
+                "r_snr100")
+        shells = []
+        for i in range(len(self.shell_in_pc)):
+            row = {"shell_in_pc": float(self.shell_in_pc[i]),
+                   "shell_out_pc": float(self.shell_out_pc[i])}
+            row.update({k: float(getattr(self, k)[i]) for k in keys})
+            shells.append(row)
+        return {
+            "shells": shells,
+            "total_detected": self.total_detected,
+            "total_detected_mc_err": self.total_detected_mc_err,
+            "cumulative_detected": self.cumulative_detected,
+            "n_bin_acc_total": self.n_bin_acc_total,
+            "n_planet_total": self.n_planet_total,
+        }
+
+    def table(self):
+        """Per-shell astropy QTable with units."""
+        import astropy.units as u
+        from astropy.table import QTable
+
+        t = QTable()
+        t["shell_in"] = self.shell_in_pc * u.pc
+        t["shell_out"] = self.shell_out_pc * u.pc
+        for k in ("n_star", "n_bin_acc", "n_planet", "r_det_mean", "n_detected", "r_resolved",
+                  "r_snr100"):
+            t[k] = getattr(self, k)
+        t.meta["model"] = self.model.source
+        t.meta["total_detected"] = self.total_detected
+        t.meta["total_detected_mc_err"] = self.total_detected_mc_err
+        t.meta["cumulative_detected"] = self.cumulative_detected
+        return t
+
+
+def forecast_edges(model: ModelConfig):
+    p = model.planets
+    return mass_grid(p.mass_min_mj, p.mass_cap_mj, breaks_mj=(p.mass_max_mj,))
+
+
+def run_forecast(model: ModelConfig, *, seed: int | None = None, mass_function=None,
+                 return_sample: bool = False):
+    """Run the shell computation for ``model`` (``seed`` overrides ``forecast.seed``).
+
+    ``mass_function`` replaces the model's (same edges: M_min and M_cap must be unchanged);
+    ``return_sample`` also returns the drawn binaries, their distances and M_lim.
+    """
+    plan = plan_shells(model)
+    p = model.planets
+    mf = model.planets.mass_function() if mass_function is None else mass_function
+    key = jax.random.key(model.forecast.seed if seed is None else seed)
+    edges = tuple(np.asarray(forecast_edges(model)).tolist())
+    det, n_res, n_strong, bins, m_lim, d = _shell_sums(
+        key, mf, 1.0, jnp.asarray(plan.r_in), jnp.asarray(plan.r_out),
+        jnp.asarray(plan.shell_of), jnp.asarray(plan.batch_of), model=model,
+        n_total=int(plan.n_sample.sum()), n_shell=len(plan.r_out), edges_key=edges,
+    )
+    det = np.asarray(det)  # [batch, shell] Σ S over each batch's binaries
+    n_bs = np.stack([np.bincount(plan.shell_of[plan.batch_of == b], minlength=len(plan.r_out))
+                     for b in range(model.forecast.n_batches)])
+    r_det = det.sum(0) / plan.n_sample
+    n_planet = p.occurrence * plan.n_bin_acc
+    n_det = n_planet * r_det
+    batch_totals = (n_planet * det / np.maximum(n_bs, 1)).sum(1)
+    mc_err = float(batch_totals.std(ddof=1) / math.sqrt(len(batch_totals)))
+    cum = {f"{r:g}": float(n_det[plan.r_out <= r + 1e-9].sum()) for r in CUMULATIVE_RADII_PC}
+    result = Forecast(
+        shell_in_pc=plan.r_in, shell_out_pc=plan.r_out, n_star=plan.n_star,
+        n_bin_acc=plan.n_bin_acc, n_planet=n_planet, r_det_mean=r_det, n_detected=n_det,
+        r_resolved=np.asarray(n_res) / plan.n_sample,
+        r_snr100=np.asarray(n_strong) / plan.n_sample,
+        total_detected=float(n_det.sum()), total_detected_mc_err=mc_err,
+        cumulative_detected=cum, n_sample=plan.n_sample, model=model,
+    )
+    if return_sample:
+        return result, {k: np.asarray(v) for k, v in bins.items()} | {
+            "distance": np.asarray(d), "m_lim": np.asarray(m_lim), "shell": plan.shell_of}
+    return result
+
+
+__all__ = [
+    "CUMULATIVE_RADII_PC",
+    "Forecast",
+    "ShellPlan",
+    "forecast_edges",
+    "plan_shells",
+    "run_forecast",
+    "survey_sigma_m",
+]

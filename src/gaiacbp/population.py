@@ -1,0 +1,130 @@
+r"""Synthetic binary and planet populations (Sahlmann et al. 2015, Sect. 3; science.md §5–6).
+
+Binaries (FGK primaries within 200 pc):
+
+* primary mass M1 on [0.6, 1.3] M☉, dN/dM ∝ M^γ. *Substitute*: the paper drew M1 from Kepler
+  target-catalogue stars with Torres et al. (2010) masses, which we do not have. The default
+  γ = −2.35 is the Salpeter (1955) / Kroupa (2001, M > 0.5 M☉) slope, the mass distribution of a
+  volume-limited sample such as our shells; γ = 0 gives a uniform distribution.
+* mass ratio q = M2/M1: Halbwachs et al. (2003) for P < 10 yr, a broad component over
+  q ≈ 0.2–0.7 and a "twin" peak at q > 0.8. *Parametrisation* (ours, documented in the model
+  file): with probability ``twin_fraction`` q ~ U(q_twin_min, 1), otherwise q from a normal
+  (``q_mean``, ``q_sigma``) truncated to [q_min, 1].
+* period: log10(P/d) ~ N(4.8, 2.3) (Duquennoy & Mayor 1991) truncated to [1 d, 10 yr]; the
+  *accessible* binaries, those whose planet period k P_bin is covered by the mission, are drawn
+  from the same law truncated at P_max = T/k (304 d for k = 6, T = 5 yr).
+* orientation: cos I ~ U(−1, 1), orbital phase ~ U(0, 2π) (circular orbits: projected
+  separation ρ = a_rel sqrt(cos²u + cos²I sin²u)).
+* photometry from the masses (:func:`gaiacbp.photometry.binary_photometry`).
+
+Every draw takes an explicit PRNG key.
+"""
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from jax.scipy.special import ndtr, ndtri
+
+from ._jax import as_float
+from .photometry import binary_photometry
+
+
+class BinaryPopulation(NamedTuple):
+    """Settings of the synthetic binary population (see module docstring for sources)."""
+
+    density_pc3: float = 0.016711  # FGK dwarfs per pc³ (70 within 10 pc; Sahlmann et al. 2015)
+    binary_fraction: float = 0.135  # P < 10 yr (Halbwachs et al. 2003)
+    m1_min: float = 0.6  # M☉ (Sahlmann et al. 2015)
+    m1_max: float = 1.3  # M☉
+    m1_slope: float = -2.35  # dN/dM ∝ M^γ (substitute, see docstring)
+    q_min: float = 0.05
+    q_mean: float = 0.45  # broad component (Halbwachs et al. 2003, Fig. 6 shape)
+    q_sigma: float = 0.20
+    twin_fraction: float = 0.2  # weight of the q > q_twin_min peak
+    q_twin_min: float = 0.8
+    logp_mean: float = 4.8  # log10(P/d) (Duquennoy & Mayor 1991)
+    logp_sigma: float = 2.3
+    p_min_day: float = 1.0  # truncation of the period law (Sahlmann et al. 2015)
+    p_max_day: float = 3652.5  # 10 yr
+
+
+def _truncnorm(key, mean, sigma, lo, hi, shape):
+    a = ndtr((lo - mean) / sigma)
+    b = ndtr((hi - mean) / sigma)
+    u = jax.random.uniform(key, shape, minval=0.0, maxval=1.0)
+    return mean + sigma * ndtri(a + u * (b - a))
+
+
+def period_fraction(pop: BinaryPopulation, p_lim_day):
+    """Fraction of binaries (P in [p_min, p_max]) with P < ``p_lim_day``."""
+    lo = jnp.log10(as_float(pop.p_min_day))
+    hi = jnp.log10(as_float(pop.p_max_day))
+    lim = jnp.clip(jnp.log10(as_float(p_lim_day)), lo, hi)
+
+    def cdf(x):
+        return ndtr((x - pop.logp_mean) / pop.logp_sigma)
+
+    return (cdf(lim) - cdf(lo)) / (cdf(hi) - cdf(lo))
+
+
+def draw_primary_mass(key, pop: BinaryPopulation, n):
+    """M1 [M☉] from dN/dM ∝ M^γ on [m1_min, m1_max] by inversion."""
+    u = jax.random.uniform(key, (n,))
+    g1 = pop.m1_slope + 1.0
+    lo, hi = pop.m1_min, pop.m1_max
+    if abs(g1) < 1e-12:
+        return lo * (hi / lo) ** u
+    return (lo**g1 + u * (hi**g1 - lo**g1)) ** (1.0 / g1)
+
+
+def draw_mass_ratio(key, pop: BinaryPopulation, n):
+    """q from the twin + truncated-normal mixture of :class:`BinaryPopulation`."""
+    k_mix, k_twin, k_broad = jax.random.split(key, 3)
+    twin = jax.random.uniform(k_mix, (n,)) < pop.twin_fraction
+    q_twin = jax.random.uniform(k_twin, (n,), minval=pop.q_twin_min, maxval=1.0)
+    q_broad = _truncnorm(k_broad, pop.q_mean, pop.q_sigma, pop.q_min, 1.0, (n,))
+    return jnp.where(twin, q_twin, q_broad)
+
+
+def draw_binaries(key, pop: BinaryPopulation, n, *, p_max_day=None):
+    """Draw ``n`` binaries; periods truncated at ``p_max_day`` (default the law's upper end).
+
+    Returns a dict of arrays: ``m1``, ``m2`` [M☉], ``p_bin`` [d], ``cos_i``, ``phase`` [rad],
+    and absolute photometry ``abs_g``, ``vi``, ``delta_g``, ``beta``.
+    """
+    k_m1, k_q, k_p, k_i, k_u = jax.random.split(key, 5)
+    m1 = draw_primary_mass(k_m1, pop, n)
+    m2 = m1 * draw_mass_ratio(k_q, pop, n)
+    hi = pop.p_max_day if p_max_day is None else min(float(p_max_day), pop.p_max_day)
+    logp = _truncnorm(
+        k_p, pop.logp_mean, pop.logp_sigma, jnp.log10(pop.p_min_day), jnp.log10(hi), (n,)
+    )
+    phot = binary_photometry(m1, m2)
+    return {
+        "m1": m1,
+        "m2": m2,
+        "p_bin": 10.0**logp,
+        "cos_i": jax.random.uniform(k_i, (n,), minval=-1.0, maxval=1.0),
+        "phase": jax.random.uniform(k_u, (n,), minval=0.0, maxval=2.0 * jnp.pi),
+        "abs_g": phot["G"],
+        "vi": phot["VI"],
+        "delta_g": phot["delta_g"],
+        "beta": phot["beta"],
+    }
+
+
+def draw_distances(key, r_max_pc, n, *, r_min_pc=0.0):
+    """Distances [pc] uniform in volume between ``r_min_pc`` and ``r_max_pc``."""
+    u = jax.random.uniform(key, (n,))
+    return (r_min_pc**3 + u * (r_max_pc**3 - r_min_pc**3)) ** (1.0 / 3.0)
+
+
+__all__ = [
+    "BinaryPopulation",
+    "draw_binaries",
+    "draw_distances",
+    "draw_mass_ratio",
+    "draw_primary_mass",
+    "period_fraction",
+]

@@ -1,0 +1,149 @@
+r"""Selection: the one implementation of detection probability and expected yield.
+
+A planet of mass M_p at period ratio k = P_p/P_bin around survey binary j is detected when
+
+.. math:: P_{det,j}(M_p, k) = \mathbb{1}[k P_{bin,j} \le T]\;\mathbb{1}[M_p \ge M_{lim,j}(k)],
+
+the step criterion of Sahlmann et al. (2015): S/N = a_1,p √N_m/σ_m above the threshold and the
+planet period covered by the mission of length T. M_lim,j(k) is the exact detection-limit mass
+(:func:`gaiacbp.orbits.mass_limit_mj`). For planets drawn from the mass function f_p (Λ), the
+detection probability of binary j is its survival function, r_det,j = S(M_lim,j | Λ), and the
+expected number of detections is
+
+.. math:: N_{exp}(Λ) = η \sum_j S(M_{lim,j} | Λ).
+
+**Compression.** The survey enters N_exp only through the set {ln M_lim,j}. We bin it once on a
+fixed grid in u = ln M whose edges include M_min and M_cap, and keep per bin g the count and the
+moments μ_{g,n} = Σ_{j∈g} δ_j^n of the offsets δ_j = u_j − u_g from the bin centre (n ≤ K).
+Inside a power-law segment of slope s the survival function is S(u_g + δ) = S(u_g) − p(u_g)
+Σ_{n≥1} s^{n−1} δ^n / n!, with p = dN/dlnM normalised, so
+
+.. math:: \sum_{j∈g} S(u_j) = n_g S(u_g) − p(u_g) \sum_{n=1}^{K} s_g^{n−1} μ_{g,n} / n!.
+
+The series is exact up to (s h/2)^{K+1}/(K+1)! per binary for bin width h (≈1e-17 here); the
+only approximation left is in the one bin holding a free M_max, where the slope changes
+inside the bin (error ≤ p |a + b| h²/8 per binary there). One evaluation then costs O(bins),
+independent of the survey size. Binaries below M_min (S = 1) and above M_cap (S = 0) are
+counted, not binned. This function serves the forecast (η, Λ fixed, one survey per shell), the
+mock generator (the same step criterion per drawn planet) and the likelihood's selection term.
+"""
+
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._jax import as_float
+from .massfunction import MassFunction, log_pdf_lnm, survival
+from .orbits import mass_limit_mj
+
+N_MOMENTS: int = 6  # K: order of the Taylor series in each bin
+BIN_WIDTH: float = 0.005  # target width of the ln-mass bins
+
+
+class CompressedSurvey(NamedTuple):
+    """A survey reduced to what N_exp needs, per segment S (shells, batches; S = 1 by default)."""
+
+    n_below: jax.Array  # [S] binaries with M_lim ≤ M_min (every planet detectable)
+    counts: jax.Array  # [S, G] binaries per ln-mass bin
+    moments: jax.Array  # [S, G, K] Σ δ^n, n = 1..K
+    centres: jax.Array  # [G] bin centres u_g = ln M [ln M_J]
+
+
+def mass_grid(m_min_mj, m_cap_mj, *, breaks_mj=(), bin_width=BIN_WIDTH):
+    """Bin edges in ln M [ln M_J] from M_min to M_cap, width ≤ ``bin_width``.
+
+    M_min, M_cap and every fixed break in ``breaks_mj`` (e.g. a hard M_max) are edges exactly,
+    so that the Taylor series of each bin stays within one power-law segment.
+    """
+    lo, hi = math.log(m_min_mj), math.log(m_cap_mj)
+    knots = sorted({lo, hi, *(math.log(b) for b in breaks_mj if lo < math.log(b) < hi)})
+    pieces = []
+    for a, b in zip(knots[:-1], knots[1:], strict=True):
+        n = max(1, math.ceil((b - a) / bin_width))
+        pieces.append(np.linspace(a, b, n + 1)[:-1])
+    return jnp.asarray(np.concatenate([*pieces, [hi]]))
+
+
+def mass_limits(m_bin, p_bin_day, distance_pc, sigma_m_uas, n_meas, *, period_ratio,
+                snr_threshold, duration_day):
+    """Detection-limit mass M_lim [M_J] at P_p = k P_bin and the accessibility k P_bin ≤ T."""
+    p_planet = as_float(period_ratio) * as_float(p_bin_day)
+    m_lim = mass_limit_mj(m_bin, p_planet, distance_pc, sigma_m_uas, n_meas, snr_threshold)
+    return m_lim, p_planet <= duration_day
+
+
+def is_detected(m_planet_mj, m_lim_mj, accessible):
+    """The step criterion for a drawn planet: covered period and mass above the limit."""
+    return accessible & (as_float(m_planet_mj) >= as_float(m_lim_mj))
+
+
+def compress(m_lim_mj, accessible, edges, *, segments=None, n_segments=None, weights=None):
+    """Compress 1-d arrays of binaries into a :class:`CompressedSurvey` on the ln-mass ``edges``.
+
+    ``segments`` (integer ids in [0, n_segments)) splits the survey into independent groups —
+    shells, or batches for Monte-Carlo errors — which become the leading axis of the result.
+    ``weights`` (optional) counts each binary fractionally.
+    """
+    u = jnp.log(as_float(m_lim_mj))
+    w = jnp.where(accessible, 1.0, 0.0)
+    if weights is not None:
+        w = w * as_float(weights)
+    if segments is None:
+        segments, n_segments = jnp.zeros(u.shape, dtype=int), 1
+    n_bins = edges.shape[0] - 1
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    idx = jnp.searchsorted(edges, u, side="right") - 1
+    below = u <= edges[0]
+    inside = (idx >= 0) & (idx < n_bins) & ~below
+    idx = jnp.clip(idx, 0, n_bins - 1)
+    delta = jnp.where(inside, u - centres[idx], 0.0)
+    w_in = jnp.where(inside, w, 0.0)
+    powers = delta[:, None] ** jnp.arange(1, N_MOMENTS + 1)
+    flat = segments * n_bins + idx
+    n_flat = n_segments * n_bins
+    counts = jax.ops.segment_sum(w_in, flat, num_segments=n_flat)
+    moments = jax.ops.segment_sum(w_in[:, None] * powers, flat, num_segments=n_flat)
+    n_below = jax.ops.segment_sum(jnp.where(below, w, 0.0), segments, num_segments=n_segments)
+    return CompressedSurvey(
+        n_below=n_below,
+        counts=counts.reshape(n_segments, n_bins),
+        moments=moments.reshape(n_segments, n_bins, N_MOMENTS),
+        centres=centres,
+    )
+
+
+def detection_sum(cs: CompressedSurvey, mf: MassFunction):
+    """Σ_j S(M_lim,j | Λ): the expected detections per planet-hosting rate (η = 1)."""
+    u = cs.centres
+    s_g = survival(jnp.exp(u), mf)
+    p_g = jnp.exp(log_pdf_lnm(jnp.exp(u), mf))
+    above = u > jnp.log(as_float(mf.m_max))
+    b = as_float(mf.edge_slope)
+    slope = jnp.where(above, -jnp.where(jnp.isinf(b), 0.0, b), as_float(mf.slope))
+    n = jnp.arange(1, N_MOMENTS + 1)
+    fact = jnp.cumprod(n.astype(u.dtype))
+    coeff = slope[:, None] ** (n - 1) / fact  # [G, K]
+    series = jnp.sum(cs.moments * coeff, axis=-1)  # [..., G]
+    per_bin = cs.counts * s_g - p_g * series
+    return cs.n_below + jnp.sum(per_bin, axis=-1)
+
+
+def expected_yield(cs: CompressedSurvey, eta, mf: MassFunction):
+    """N_exp = η Σ_j S(M_lim,j | Λ) for a compressed survey (differentiable in η and Λ)."""
+    return as_float(eta) * detection_sum(cs, mf)
+
+
+__all__ = [
+    "BIN_WIDTH",
+    "N_MOMENTS",
+    "CompressedSurvey",
+    "compress",
+    "detection_sum",
+    "expected_yield",
+    "is_detected",
+    "mass_grid",
+    "mass_limits",
+]
