@@ -40,7 +40,7 @@ SCHEMA: dict[str, dict[str, Setting]] = {
         "binary_fraction": Setting(float, 0.135, "frac"),
         "m1_min": Setting(float, 0.6, "pos"),
         "m1_max": Setting(float, 1.3, "pos"),
-        "m1_slope": Setting(float, -2.35),
+        "m1_slope": Setting(float, 0.0),
         "q_min": Setting(float, 0.05, "frac"),
         "q_mean": Setting(float, 0.45, "frac"),
         "q_sigma": Setting(float, 0.20, "pos"),

@@ -10,16 +10,20 @@ r"""Main-sequence photometry of binary components: M_V(M), V−I_C(M), G−V, co
   0.08 – 0.18           12.89 – 17.59      log M = 0.005257 M_V² − 0.2351 M_V + 1.4124
   ====================  =================  ============================================
 
-  The published pieces do not join exactly: at 0.50 M☉ they differ by 0.006 mag and at 0.18 M☉
-  by 0.004 mag. Masses are clipped to [0.08, 2.0] M☉ (the relations' domain); a companion below
-  the hydrogen-burning limit is given the 0.08 M☉ brightness, which is negligible beside an FGK
-  primary.
+  The published pieces do not join exactly at 0.50 and 0.18 M☉ (they differ there by 0.006
+  and 0.004 mag, and just below 0.50 M☉ a heavier star would come out fainter). We switch
+  pieces where they cross instead — M_V = 10.246 (0.5004 M☉) and 12.882 (0.1804 M☉), within
+  0.01 mag of the published range limits — so M_V(M) is continuous and strictly decreasing.
+  Masses are clipped to [0.08, 2.0] M☉ (the relations' domain); a companion below the
+  hydrogen-burning limit is given the 0.08 M☉ brightness, negligible beside an FGK primary.
 * V−I_C from mass on the main sequence: Pecaut & Mamajek (2013, ApJS 208, 9) dwarf sequence
   (the paper used Cox 2000), linearly interpolated in log M.
 * G − V = −0.0257 − 0.0924 x − 0.1623 x² + 0.0090 x³, x = V−I_C (Jordi et al. 2010, A&A 523, A48,
   Table 3).
 * Fractional luminosity β = L2/(L1+L2) = 1 / (1 + 10^{0.4 ΔG}), ΔG = G2 − G1.
 """
+
+import math
 
 import jax.numpy as jnp
 
@@ -29,8 +33,24 @@ from ._jax import as_float
 HM93_HIGH: tuple[float, float, float] = (0.002456, -0.09711, 0.4365)  # 0.50–2.0 M☉
 HM93_MID: tuple[float, float] = (-0.1681, 1.4217)  # 0.18–0.50 M☉ (linear)
 HM93_LOW: tuple[float, float, float] = (0.005257, -0.2351, 1.4124)  # 0.08–0.18 M☉
-HM93_MASS_BREAKS: tuple[float, float] = (0.18, 0.50)
 HM93_MASS_RANGE: tuple[float, float] = (0.08, 2.0)
+
+
+def _crossing(quad, lin_slope, lin_icpt, sign):
+    """M_V where the quadratic piece c2 x² + c1 x + c0 meets the linear one (root by ``sign``)."""
+    c2, c1, c0 = quad
+    b, c = c1 - lin_slope, c0 - lin_icpt
+    return (-b + sign * math.sqrt(b * b - 4.0 * c2 * c)) / (2.0 * c2)
+
+
+# switch pieces where they cross (10.246 and 12.882 mag), so M_V(M) is continuous
+HM93_MV_BREAKS: tuple[float, float] = (
+    _crossing(HM93_HIGH, *HM93_MID, +1.0),
+    _crossing(HM93_LOW, *HM93_MID, +1.0),
+)
+HM93_MASS_BREAKS: tuple[float, float] = tuple(
+    10.0 ** (HM93_MID[0] * mv + HM93_MID[1]) for mv in reversed(HM93_MV_BREAKS)
+)  # (0.1804, 0.5004) M☉
 
 # Pecaut & Mamajek (2013), Table 5 (dwarf sequence, version of the online table): mass, V−I_C
 PM13_MASS: tuple[float, ...] = (0.09, 0.155, 0.24, 0.36, 0.45, 0.585, 0.70, 0.76, 0.86, 1.00,

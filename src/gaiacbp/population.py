@@ -37,7 +37,7 @@ class BinaryPopulation(NamedTuple):
     binary_fraction: float = 0.135  # P < 10 yr (Halbwachs et al. 2003)
     m1_min: float = 0.6  # M☉ (Sahlmann et al. 2015)
     m1_max: float = 1.3  # M☉
-    m1_slope: float = -2.35  # dN/dM ∝ M^γ (substitute, see docstring)
+    m1_slope: float = 0.0  # dN/dM ∝ M^γ (substitute, see docstring)
     q_min: float = 0.05
     q_mean: float = 0.45  # broad component (Halbwachs et al. 2003, Fig. 6 shape)
     q_sigma: float = 0.20
