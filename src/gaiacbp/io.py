@@ -1,0 +1,164 @@
+"""Tables in and out: astropy tables with units (ECSV by default, FITS, CSV with a header).
+
+Columns are declared with :class:`Column` (name, unit, constraints). :func:`read_columns` reads a
+file and returns plain float64/int arrays in the internal units, or raises :class:`InputError`
+with a one-line message naming the file, the column and — for bad values — the first bad row
+(rows counted from 1, as a user sees them). In ECSV and FITS files every column with a physical
+unit must carry a unit convertible to the declared one; CSV carries no units, so its columns are
+taken in the declared units (documented per command). Nothing is dropped silently.
+"""
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import astropy.units as u
+import numpy as np
+from astropy.table import QTable, Table
+
+
+class InputError(ValueError):
+    """A user's file or value that cannot be used; the message is one line."""
+
+
+@dataclass(frozen=True)
+class Column:
+    name: str
+    unit: str | None = None  # astropy unit string; None for ids and dimensionless numbers
+    required: bool = True
+    positive: bool = False
+    nonneg: bool = False
+    integer: bool = False
+    text: bool = False  # ids may be strings
+    aliases: tuple[str, ...] = ()
+
+
+FORMATS = {".ecsv": "ascii.ecsv", ".csv": "ascii.csv", ".fits": "fits", ".fit": "fits"}
+
+
+def _format(path: Path) -> str:
+    try:
+        return FORMATS[path.suffix.lower()]
+    except KeyError:
+        raise InputError(
+            f"{path}: unknown table format {path.suffix!r}; expected .ecsv, .fits or .csv"
+        ) from None
+
+
+def read_table(path: str | Path) -> Table:
+    """Read ``path`` (ECSV, FITS or CSV) as an astropy Table; one-line errors."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"{p}: file not found")
+    fmt = _format(p)
+    try:
+        return Table.read(str(p), format=fmt)
+    except Exception as exc:  # astropy raises many types for unreadable files
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise InputError(f"{p}: cannot read as {fmt}: {msg}") from None
+
+
+def _find(table: Table, col: Column) -> str | None:
+    for name in (col.name, *col.aliases):
+        if name in table.colnames:
+            return name
+    return None
+
+
+def columns_from_table(table: Table, spec: list[Column], where: str, *, unitless_ok=False
+                       ) -> dict[str, np.ndarray]:
+    """Validate ``table`` against ``spec`` and return arrays in the declared units."""
+    out: dict[str, np.ndarray] = {}
+    for col in spec:
+        name = _find(table, col)
+        if name is None:
+            if col.required:
+                raise InputError(f"{where}: missing column {col.name!r}")
+            continue
+        c = table[name]
+        if col.text:
+            vals = np.asarray(c)
+            if getattr(c, "mask", None) is not None and np.any(c.mask):
+                row = int(np.flatnonzero(c.mask)[0]) + 1
+                raise InputError(f"{where}: row {row}, column {name!r}: missing value")
+            out[col.name] = vals
+            continue
+        unit = getattr(c, "unit", None)
+        try:
+            data = np.ma.filled(np.ma.asarray(c, dtype=float), np.nan)
+        except (TypeError, ValueError):
+            raise InputError(f"{where}: column {name!r}: expected numbers") from None
+        if col.unit is not None:
+            target = u.Unit(col.unit)
+            if unit is None or unit == u.dimensionless_unscaled and target != unit:
+                if not unitless_ok:
+                    raise InputError(
+                        f"{where}: column {name!r} has no unit; expected a unit convertible "
+                        f"to {target}"
+                    )
+            else:
+                try:
+                    data = (data * u.Unit(unit)).to_value(target)
+                except u.UnitConversionError:
+                    raise InputError(
+                        f"{where}: column {name!r} has unit {unit}, which does not convert "
+                        f"to {target}"
+                    ) from None
+        bad = ~np.isfinite(data)
+        what = "a finite number"
+        if col.positive:
+            bad |= ~(data > 0)
+            what = "a finite number > 0"
+        elif col.nonneg:
+            bad |= ~(data >= 0)
+            what = "a finite number >= 0"
+        if col.integer:
+            bad |= np.isfinite(data) & (data != np.round(data))
+            what += " (integer)"
+        if np.any(bad):
+            row = int(np.flatnonzero(bad)[0])
+            raise InputError(
+                f"{where}: row {row + 1}, column {name!r}: value {data[row]!r}, expected {what}"
+            )
+        out[col.name] = data.astype(int) if col.integer else data
+    return out
+
+
+def read_columns(path: str | Path, spec: list[Column]) -> tuple[Table, dict[str, np.ndarray]]:
+    """Read and validate a table file; returns the table and its columns in internal units."""
+    p = Path(path)
+    table = read_table(p)
+    if len(table) == 0 and any(c.required for c in spec):
+        return table, {c.name: np.zeros(0) for c in spec if c.required}
+    unitless_ok = _format(p) == "ascii.csv"
+    return table, columns_from_table(table, spec, str(p), unitless_ok=unitless_ok)
+
+
+def check_unique(values: np.ndarray, column: str, where: str) -> None:
+    """Refuse duplicate ids, naming the first repeated row."""
+    seen: dict = {}
+    for i, v in enumerate(values.tolist()):
+        if v in seen:
+            raise InputError(
+                f"{where}: row {i + 1}, column {column!r}: duplicate id {v!r} (first at row "
+                f"{seen[v] + 1})"
+            )
+        seen[v] = i
+
+
+def write_table(table: Table | QTable, path: str | Path) -> None:
+    """Write a table (format from the suffix; ECSV keeps units), overwriting ``path``."""
+    p = Path(path)
+    fmt = _format(p)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    table.write(str(p), format=fmt, overwrite=True)
+
+
+__all__ = [
+    "Column",
+    "InputError",
+    "check_unique",
+    "columns_from_table",
+    "read_columns",
+    "read_table",
+    "write_table",
+]

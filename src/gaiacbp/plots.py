@@ -1,0 +1,123 @@
+"""Figures a person would rather look at than read (matplotlib, Agg backend, PNG files).
+
+* :func:`plot_detection_limits` — M_lim vs planet period at several distances, with the
+  stability limits (the paper's Kepler-16 figure).
+* :func:`plot_forecast` — masses and periods of the detectable planets within 50/100/150/200 pc
+  (plain and cumulative), and the input mass function.
+* :func:`plot_photocentre_track` — binary, planet-induced and total photocentre tracks.
+"""
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .forecast import CUMULATIVE_RADII_PC, Forecast  # noqa: E402
+from .massfunction import cdf, log_pdf  # noqa: E402
+
+
+def _save(fig, path):
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def plot_detection_limits(lim: dict, path, *, title="", planets=()):
+    """Detection-limit curves from :func:`gaiacbp.systems.detection_limits`; ``planets`` is a
+    sequence of (label, period [d], mass [M_J]) to mark."""
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
+    for d, m in zip(lim["distance_pc"], lim["m_lim_mj"], strict=True):
+        ax.loglog(lim["p_planet_day"], m, label=f"{d:g} pc")
+    ax.axvspan(lim["p_planet_day"][0], lim["p_crit_paper_day"], color="0.85",
+               label="unstable (P < 4.5 P_bin)")
+    ax.axvline(lim["p_crit_hw_day"], color="k", ls=":", label="Holman & Wiegert 1999")
+    ax.axvline(lim["duration_day"], color="k", ls="--", lw=0.8, label="mission length")
+    for label, p, m in planets:
+        ax.plot(p, m, "r*", ms=12)
+        ax.annotate(label, (p, m), textcoords="offset points", xytext=(6, 4))
+    ax.set_xlabel("planet period [d]")
+    ax.set_ylabel(f"detection-limit mass [M_J] (S/N thr., N_m = {lim['n_meas']})")
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def forecast_histograms(fc: Forecast, sample: dict, mass_edges, period_edges):
+    """Expected detections per mass and per period bin within each cumulative radius."""
+    mf = fc.model.planets.mass_function()
+    k = fc.model.planets.period_ratio
+    w_bin = (fc.n_planet / fc.n_sample)[sample["shell"]]  # planets per sampled binary
+    m_lim = sample["m_lim"]
+    c_lim = np.asarray(cdf(m_lim, mf))
+    c_edges = np.asarray(cdf(np.asarray(mass_edges), mf))
+    # mass bin i gets ∫ over [max(e_i, M_lim), e_{i+1}] of f_p
+    per_mass = np.clip(c_edges[None, 1:] - np.maximum(c_edges[None, :-1], c_lim[:, None]), 0, None)
+    r_out = fc.shell_out_pc[sample["shell"]]
+    surv = 1.0 - c_lim
+    out = {}
+    for r in CUMULATIVE_RADII_PC:
+        sel = r_out <= r + 1e-9
+        out[r] = {
+            "mass": (w_bin[sel, None] * per_mass[sel]).sum(0),
+            "period": np.histogram(k * sample["p_bin"][sel], bins=period_edges,
+                                   weights=(w_bin * surv)[sel])[0],
+        }
+    return out
+
+
+def plot_forecast(fc: Forecast, sample: dict, out_dir) -> list[Path]:
+    """Write the forecast's figures into ``out_dir``; returns the paths."""
+    p = fc.model.planets
+    mass_edges = np.geomspace(p.mass_min_mj, p.mass_cap_mj, 31)
+    period_edges = np.geomspace(p.period_ratio * fc.model.binaries.p_min_day,
+                                fc.model.gaia.duration_day, 31)
+    h = forecast_histograms(fc, sample, mass_edges, period_edges)
+    paths = []
+    for what, edges, xlabel in (("mass", mass_edges, "planet mass [M_J]"),
+                                ("period", period_edges, "planet period [d]")):
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+        for r in CUMULATIVE_RADII_PC:
+            counts = h[r][what]
+            axes[0].stairs(counts, edges, label=f"< {r:g} pc ({counts.sum():.0f})")
+            axes[1].stairs(np.cumsum(counts), edges, label=f"< {r:g} pc")
+        for ax, ylab in zip(axes, ("detections per bin", "cumulative detections"), strict=True):
+            ax.set_xscale("log")
+            ax.set_xlabel(xlabel)
+            ax.set_ylabel(ylab)
+            ax.legend(fontsize=8)
+        fig.suptitle(f"Detectable planets: {what} ({fc.model.title or fc.model.source})")
+        paths.append(_save(fig, Path(out_dir) / f"forecast_{what}.png"))
+    m = np.geomspace(p.mass_min_mj, p.mass_cap_mj, 400)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.loglog(m, np.exp(np.asarray(log_pdf(m, p.mass_function()))) * m)
+    ax.set_xlabel("planet mass M [M_J]")
+    ax.set_ylabel("dN/dlnM (normalised)")
+    ax.set_title("Input planet mass function")
+    paths.append(_save(fig, Path(out_dir) / "mass_function.png"))
+    return paths
+
+
+def plot_photocentre_track(track: dict, path, *, sigma_m_uas=None, title=""):
+    """Tracks from :func:`gaiacbp.orbits.photocentre_track`, with σ_m as an error bar."""
+    fig, ax = plt.subplots(figsize=(5.5, 5.5))
+    for name, style in (("binary", "-"), ("planet", "--"), ("total", "-")):
+        x, y = (np.asarray(v) for v in track[name])
+        ax.plot(x, y, style, lw=1.6 if name == "total" else 1.0, label=name)
+    if sigma_m_uas is not None:
+        ax.errorbar([0.0], [0.0], xerr=[sigma_m_uas], fmt="k+", capsize=4,
+                    label=f"σ_m = {sigma_m_uas:.0f} µas")
+    ax.set_aspect("equal")
+    ax.set_xlabel("Δα* [µas]")
+    ax.set_ylabel("Δδ [µas]")
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+__all__ = ["forecast_histograms", "plot_detection_limits", "plot_forecast",
+           "plot_photocentre_track"]

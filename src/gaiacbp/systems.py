@@ -1,0 +1,154 @@
+"""The Gaia view of one circumbinary system, one binary, or a detection-limit curve.
+
+These are the per-system calculators behind ``gaiacbp system``, ``gaiacbp binary`` and
+``gaiacbp limits``: thin compositions of :mod:`gaiacbp.precision`, :mod:`gaiacbp.photometry`,
+:mod:`gaiacbp.orbits` and :mod:`gaiacbp.stability`. Inputs are validated here with one-line
+:class:`gaiacbp.io.InputError` messages.
+"""
+
+import jax.numpy as jnp
+import numpy as np
+
+from .io import InputError
+from .orbits import (
+    binary_signals,
+    fractional_mass,
+    mass_limit_mj,
+    orbit_coverage,
+    planet_signature_uas,
+    snr,
+)
+from .photometry import binary_photometry, distance_modulus, flux_ratio_from_delta_mag, g_minus_v
+from .precision import get_mission, sigma_m
+from .stability import holman_wiegert_period_ratio, p_crit_paper
+
+
+def require_positive(name: str, value) -> None:
+    arr = np.atleast_1d(np.asarray(value, dtype=float))
+    bad = ~(np.isfinite(arr) & (arr > 0))
+    if np.any(bad):
+        raise InputError(f"{name} = {arr[bad][0]:g}: expected a finite value > 0")
+
+
+def system_view(*, m_bin, distance_pc, p_planet_day, m_planet_mj, vmag=None, gmag=None, vi=None,
+                n_meas=None, mission="nominal", precision="paper2015", snr_threshold=20.0,
+                p_bin_day=None):
+    """S/N of a circumbinary planet: returns arrays ``sigma_m_uas``, ``a1p_uas``, ``snr``,
+    ``r_orb`` and ``detectable``.
+
+    With a V magnitude and no colour, G = V and no colour term (the paper's practice); with
+    V and V−I, G = V + (G−V)(V−I) (Jordi et al. 2010) and the colour term applies.
+    """
+    ms = get_mission(mission)
+    for name, val in (("m_bin", m_bin), ("distance", distance_pc), ("p_planet", p_planet_day),
+                      ("m_planet", m_planet_mj), ("snr_threshold", snr_threshold)):
+        require_positive(name, val)
+    if n_meas is not None:
+        require_positive("n_meas", n_meas)
+    if (vmag is None) == (gmag is None):
+        raise InputError("give exactly one of vmag or gmag")
+    if p_bin_day is not None:
+        require_positive("p_bin", p_bin_day)
+        if np.any(np.asarray(p_planet_day) <= np.asarray(p_bin_day)):
+            raise InputError(
+                f"p_planet = {np.min(p_planet_day):g} d: expected longer than the binary "
+                f"period {np.max(p_bin_day):g} d (a circumbinary orbit)"
+            )
+    if gmag is not None:
+        g = jnp.asarray(gmag, dtype=float)
+    elif vi is None:
+        g = jnp.asarray(vmag, dtype=float)
+    else:
+        g = jnp.asarray(vmag, dtype=float) + g_minus_v(vi)
+    n = ms.n_meas if n_meas is None else n_meas
+    sig = sigma_m(g, vi, model=precision)
+    a1p = planet_signature_uas(m_bin, m_planet_mj, p_planet_day, distance_pc)
+    s = snr(a1p, sig, n)
+    r_orb = orbit_coverage(p_planet_day, ms.duration_day)
+    covered = jnp.asarray(p_planet_day, dtype=float) <= ms.duration_day
+    return {
+        "sigma_m_uas": np.asarray(sig),
+        "a1p_uas": np.asarray(a1p),
+        "snr": np.asarray(s),
+        "r_orb": np.asarray(r_orb),
+        "detectable": np.asarray((s > snr_threshold) & covered),
+    }
+
+
+def binary_view(*, m1, m2, p_bin_day, distance_pc, flux_ratio=None, delta_g=None, n_meas=70,
+                sigma_m_uas=None, precision="paper2015"):
+    """The binary's own photocentre signal: ``a_rel_mas``, ``a_bin1_uas``, ``alpha_uas``,
+    ``snr`` and the ``flux_ratio`` β used (from the photometry when not given)."""
+    for name, val in (("m1", m1), ("m2", m2), ("p_bin", p_bin_day), ("distance", distance_pc),
+                      ("n_meas", n_meas)):
+        require_positive(name, val)
+    if flux_ratio is not None and delta_g is not None:
+        raise InputError("give at most one of flux_ratio or delta_g")
+    if flux_ratio is not None and not 0.0 <= flux_ratio < 1.0:
+        raise InputError(f"flux_ratio = {flux_ratio:g}: expected a value in [0, 1)")
+    phot = binary_photometry(m1, m2)
+    if flux_ratio is not None:
+        beta = flux_ratio
+    elif delta_g is not None:
+        beta = flux_ratio_from_delta_mag(delta_g)
+    else:
+        beta = phot["beta"]
+    if sigma_m_uas is None:
+        sigma_m_uas = sigma_m(phot["G"] + distance_modulus(distance_pc), phot["VI"],
+                              model=precision)
+    else:
+        require_positive("sigma_m", sigma_m_uas)
+    sig = binary_signals(m1, m2, p_bin_day, distance_pc, beta)
+    return {
+        "a_rel_mas": float(sig["a_rel_mas"]),
+        "a_bin1_uas": float(sig["a_bin1_uas"]),
+        "alpha_uas": float(sig["alpha_uas"]),
+        "snr": float(snr(sig["alpha_uas"], sigma_m_uas, n_meas)),
+        "flux_ratio": float(beta),
+    }
+
+
+def detection_limits(*, m1, m2, p_bin_day, distances_pc, n_meas=None, sigma_m_uas=None,
+                     snr_threshold=20.0, mission="nominal", precision="paper2015", e_bin=0.0,
+                     n_periods=200):
+    """Detection-limit mass [M_J] vs planet period, from P_bin to the mission length.
+
+    Returns a dict with ``p_planet_day`` [n_periods], ``m_lim_mj`` [n_dist, n_periods],
+    ``sigma_m_uas`` [n_dist] (from the binary's photometry unless given), and the stability
+    limits ``p_crit_paper_day`` (4.5 P_bin) and ``p_crit_hw_day`` (Holman & Wiegert 1999).
+    """
+    ms = get_mission(mission)
+    for name, val in (("m1", m1), ("m2", m2), ("p_bin", p_bin_day), ("distance", distances_pc),
+                      ("snr_threshold", snr_threshold)):
+        require_positive(name, val)
+    if p_bin_day >= ms.duration_day:
+        raise InputError(
+            f"p_bin = {p_bin_day:g} d: expected shorter than the mission ({ms.duration_day:g} d)"
+        )
+    if not 0.0 <= e_bin < 1.0:
+        raise InputError(f"e_bin = {e_bin:g}: expected a value in [0, 1)")
+    n = ms.n_meas if n_meas is None else n_meas
+    require_positive("n_meas", n)
+    d = np.atleast_1d(np.asarray(distances_pc, dtype=float))
+    phot = binary_photometry(m1, m2)
+    if sigma_m_uas is None:
+        sig = np.asarray(sigma_m(phot["G"] + distance_modulus(d), phot["VI"], model=precision))
+    else:
+        require_positive("sigma_m", sigma_m_uas)
+        sig = np.full(d.shape, float(sigma_m_uas))
+    p = np.geomspace(p_bin_day, ms.duration_day, n_periods)
+    mlim = mass_limit_mj(m1 + m2, p[None, :], d[:, None], sig[:, None], n, snr_threshold)
+    mu = float(fractional_mass(m1, m2))
+    return {
+        "p_planet_day": p,
+        "distance_pc": d,
+        "m_lim_mj": np.asarray(mlim),
+        "sigma_m_uas": sig,
+        "n_meas": int(n),
+        "p_crit_paper_day": float(p_crit_paper(p_bin_day)),
+        "p_crit_hw_day": float(p_bin_day * holman_wiegert_period_ratio(e_bin, mu)),
+        "duration_day": ms.duration_day,
+    }
+
+
+__all__ = ["binary_view", "detection_limits", "require_positive", "system_view"]
