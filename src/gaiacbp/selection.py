@@ -75,6 +75,32 @@ def mass_limits(m_bin, p_bin_day, distance_pc, sigma_m_uas, n_meas, *, period_ra
     return m_lim, p_planet <= duration_day
 
 
+class Survey(NamedTuple):
+    """The binaries that were searched (one entry per binary, internal units)."""
+
+    m_bin: jax.Array  # total binary mass [M☉]
+    p_bin: jax.Array  # binary period [d]
+    distance: jax.Array  # [pc]
+    sigma_m: jax.Array  # single-measurement precision [µas]
+    n_meas: jax.Array  # number of measurements
+
+
+def survey_mass_limits(survey: Survey, *, period_ratio, snr_threshold, duration_day):
+    """:func:`mass_limits` for every binary of ``survey``."""
+    return mass_limits(survey.m_bin, survey.p_bin, survey.distance, survey.sigma_m,
+                       survey.n_meas, period_ratio=period_ratio, snr_threshold=snr_threshold,
+                       duration_day=duration_day)
+
+
+def survey_expected_yield(survey: Survey, eta, mf: MassFunction, *, period_ratio, edges,
+                          snr_threshold, duration_day):
+    """N_exp for a survey table and population parameters, differentiable in η, the mass
+    function and the period ratio (compression is redone, O(survey) per call)."""
+    m_lim, acc = survey_mass_limits(survey, period_ratio=period_ratio,
+                                    snr_threshold=snr_threshold, duration_day=duration_day)
+    return expected_yield(compress(m_lim, acc, edges), eta, mf)[0]
+
+
 def is_detected(m_planet_mj, m_lim_mj, accessible):
     """The step criterion for a drawn planet: covered period and mass above the limit."""
     return accessible & (as_float(m_planet_mj) >= as_float(m_lim_mj))
@@ -140,10 +166,13 @@ __all__ = [
     "BIN_WIDTH",
     "N_MOMENTS",
     "CompressedSurvey",
+    "Survey",
     "compress",
     "detection_sum",
     "expected_yield",
     "is_detected",
     "mass_grid",
     "mass_limits",
+    "survey_expected_yield",
+    "survey_mass_limits",
 ]
