@@ -4,7 +4,6 @@ Notebooks read ``GAIACBP_QUICK=1`` from the environment and shrink their sample 
 run top to bottom without error; their own cells assert what they show.
 """
 
-import os
 from pathlib import Path
 
 import nbformat
@@ -21,5 +20,4 @@ def test_notebook_runs(path, tmp_path, monkeypatch):
     nb = nbformat.read(path, as_version=4)
     client = NotebookClient(nb, timeout=600, kernel_name="python3",
                             resources={"metadata": {"path": str(tmp_path)}})
-    client.execute()
-    assert os.environ["GAIACBP_QUICK"] == "1"
+    client.execute()  # raises CellExecutionError on the first failing cell
