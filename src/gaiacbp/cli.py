@@ -118,11 +118,16 @@ def cmd_system(args) -> int:
     if has_v == has_g:
         raise InputError(f"{args.table}: expected exactly one of the columns 'vmag', 'gmag'")
     n_meas = cols.get("n_meas", args.n_meas)
-    res = system_view(m_bin=cols["m_bin"], distance_pc=cols["distance"],
-                      p_planet_day=cols["p_planet"], m_planet_mj=cols["m_planet"],
-                      vmag=cols.get("vmag"), gmag=cols.get("gmag"),
-                      vi=cols.get("vi", args.vi), n_meas=n_meas, p_bin_day=cols.get("p_bin"),
-                      **common)
+    try:
+        res = system_view(m_bin=cols["m_bin"], distance_pc=cols["distance"],
+                          p_planet_day=cols["p_planet"], m_planet_mj=cols["m_planet"],
+                          vmag=cols.get("vmag"), gmag=cols.get("gmag"),
+                          vi=cols.get("vi", args.vi), n_meas=n_meas,
+                          p_bin_day=cols.get("p_bin"), **common)
+    except InputError as exc:  # a per-row error: say which file the row is in
+        if str(exc).startswith("row "):
+            raise InputError(f"{args.table}: {exc}") from None
+        raise
     import astropy.units as u
 
     out = table.copy()

@@ -83,7 +83,34 @@ SCHEMA: dict[str, dict[str, Setting]] = {
         "resolve_delta_g": Setting(float, 2.0, "pos"),
         "binary_snr": Setting(float, 100.0, "pos"),
     },
+    "mock": {
+        "r_max_pc": Setting(float, 200.0, "pos"),
+        "mass_frac_err_snr": Setting(float, 2.0**0.5, "pos"),
+        "binary_mass_frac_err": Setting(float, 0.05, "nonneg"),
+        "incl_err_deg_at_snr20": Setting(float, 10.0, "pos"),
+        "period_frac_err_at_snr20": Setting(float, 0.002, "nonneg"),
+        "binary_incl_err_deg": Setting(float, 0.5, "pos"),
+        "nodes_resolved": Setting(bool, False),
+    },
+    "sampler": {
+        "chains": Setting(int, 4, "pos"),
+        "warmup": Setting(int, 1000, "pos"),
+        "samples": Setting(int, 1000, "pos"),
+        "target_accept": Setting(float, 0.8, "frac"),
+        "dense_mass": Setting(bool, True),
+        "max_tree_depth": Setting(int, 10, "pos"),
+        "predictive_draws": Setting(int, 200, "pos"),
+    },
 }
+
+PRIOR_FAMILIES: dict[str, tuple[str, ...]] = {
+    "uniform": ("low", "high"),
+    "loguniform": ("low", "high"),
+    "normal": ("loc", "scale"),
+    "truncnormal": ("loc", "scale", "low", "high"),
+    "fixed": ("value",),
+}
+HYPERPARAMETERS: tuple[str, ...] = ("eta", "mass_slope", "mass_max_mj", "sigma_phi_deg")
 
 
 def _check(name: str, s: Setting, value: Any, where: str) -> Any:
@@ -130,7 +157,7 @@ def _suggest(name: str, valid: list[str]) -> str:
 def _flatten(data: dict, where: str, schema: dict) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for sec, body in data.items():
-        if sec in ("extends", "title", "description"):
+        if sec in ("extends", "title", "description", "priors"):
             continue
         if sec not in schema:
             raise ConfigError(f"{where}: unknown section [{sec}]" + _suggest(sec, list(schema)))
@@ -163,10 +190,52 @@ def _read_toml(path: Path, chain: tuple[Path, ...], schema: dict) -> tuple[dict,
             raise ConfigError(f"{path}: extends {parent!r} which extends it back (cycle)")
         if not ppath.is_file():
             raise ConfigError(f"{path}: extends {parent!r}, which does not exist ({ppath})")
-        flat, _ = _read_toml(ppath, (*chain, ppath), schema)
+        flat, parent_meta = _read_toml(ppath, (*chain, ppath), schema)
+    else:
+        parent_meta = {}
     flat.update(_flatten(data, str(path), schema))
-    meta = {k: data[k] for k in ("title", "description") if k in data}
+    meta = {k: v for k, v in parent_meta.items() if k != "priors"}
+    meta.update({k: data[k] for k in ("title", "description") if k in data})
+    priors = dict(parent_meta.get("priors", {}))
+    priors.update(_check_priors(data.get("priors", {}), str(path)))
+    meta["priors"] = priors
     return flat, meta
+
+
+def _check_priors(body: Any, where: str) -> dict[str, tuple]:
+    """Validate a ``[priors]`` table: ``name = {dist = "...", <parameters>}``."""
+    if not isinstance(body, dict):
+        raise ConfigError(f"{where}: priors must be a table [priors]")
+    out = {}
+    for name, spec in body.items():
+        if name not in HYPERPARAMETERS:
+            raise ConfigError(f"{where}: unknown hyperparameter priors.{name}"
+                              + _suggest(name, list(HYPERPARAMETERS)))
+        if not isinstance(spec, dict) or "dist" not in spec:
+            raise ConfigError(f"{where}: priors.{name}: expected {{dist = \"...\", ...}}")
+        fam = spec["dist"]
+        if fam not in PRIOR_FAMILIES:
+            raise ConfigError(f"{where}: priors.{name}.dist = {fam!r}: unknown prior family"
+                              + _suggest(str(fam), list(PRIOR_FAMILIES)))
+        need = PRIOR_FAMILIES[fam]
+        extra = set(spec) - {"dist", *need}
+        if extra:
+            raise ConfigError(f"{where}: priors.{name}: unknown parameter {sorted(extra)[0]!r} "
+                              f"for {fam}; expected {', '.join(need)}")
+        vals = []
+        for k in need:
+            v = spec.get(k)
+            if isinstance(v, bool) or not isinstance(v, int | float):
+                raise ConfigError(f"{where}: priors.{name}.{k} = {v!r}: expected a number")
+            vals.append(float(v))
+        if fam in ("uniform", "loguniform", "truncnormal") and not vals[-1] > vals[-2]:
+            raise ConfigError(f"{where}: priors.{name}: expected high > low")
+        if fam == "loguniform" and not vals[0] > 0:
+            raise ConfigError(f"{where}: priors.{name}.low = {vals[0]}: expected > 0")
+        if fam in ("normal", "truncnormal") and not vals[1] > 0:
+            raise ConfigError(f"{where}: priors.{name}.scale = {vals[1]}: expected > 0")
+        out[name] = (fam, *vals)
+    return out
 
 
 def parse_override(text: str, schema: dict) -> tuple[str, Any]:
@@ -244,6 +313,30 @@ class ForecastConfig:
 
 
 @dataclass(frozen=True)
+class MockConfig:
+    """Measurement model of the mock catalogues (inference.md §5)."""
+
+    r_max_pc: float
+    mass_frac_err_snr: float  # fractional mass error = this / (S/N)
+    binary_mass_frac_err: float
+    incl_err_deg_at_snr20: float  # orbit-normal error at S/N = 20, ∝ 1/(S/N)
+    period_frac_err_at_snr20: float
+    binary_incl_err_deg: float
+    nodes_resolved: bool
+
+
+@dataclass(frozen=True)
+class SamplerConfig:
+    chains: int
+    warmup: int
+    samples: int
+    target_accept: float
+    dense_mass: bool
+    max_tree_depth: int
+    predictive_draws: int
+
+
+@dataclass(frozen=True)
 class ModelConfig:
     """A validated model: binaries, planets, Gaia, forecast settings (and priors if any)."""
 
@@ -251,6 +344,9 @@ class ModelConfig:
     planets: PlanetConfig
     gaia: GaiaConfig
     forecast: ForecastConfig
+    mock: MockConfig
+    sampler: SamplerConfig
+    priors: tuple[tuple[str, tuple], ...] = ()
     source: str = "<defaults>"
     title: str = ""
     settings: tuple[tuple[str, Any], ...] = ()
@@ -295,6 +391,9 @@ def build(flat: dict[str, Any], where: str, meta: dict | None = None) -> ModelCo
         planets=PlanetConfig(**p),
         gaia=gaia,
         forecast=ForecastConfig(**f),
+        mock=MockConfig(**values["mock"]),
+        sampler=SamplerConfig(**values["sampler"]),
+        priors=tuple(sorted((meta or {}).get("priors", {}).items())),
         source=where,
         title=(meta or {}).get("title", ""),
         settings=settings,
@@ -330,8 +429,12 @@ __all__ = [
     "ConfigError",
     "ForecastConfig",
     "GaiaConfig",
+    "HYPERPARAMETERS",
+    "MockConfig",
     "ModelConfig",
+    "PRIOR_FAMILIES",
     "PlanetConfig",
+    "SamplerConfig",
     "build",
     "default_model_path",
     "load_model",

@@ -8,6 +8,7 @@ unit must carry a unit convertible to the declared one; CSV carries no units, so
 taken in the declared units (documented per command). Nothing is dropped silently.
 """
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -51,7 +52,10 @@ def read_table(path: str | Path) -> Table:
         raise InputError(f"{p}: file not found")
     fmt = _format(p)
     try:
-        return Table.read(str(p), format=fmt)
+        with warnings.catch_warnings():
+            # an unparsable unit is reported per column by columns_from_table, in one line
+            warnings.simplefilter("ignore", u.UnitsWarning)
+            return Table.read(str(p), format=fmt)
     except Exception as exc:  # astropy raises many types for unreadable files
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise InputError(f"{p}: cannot read as {fmt}: {msg}") from None
@@ -95,6 +99,11 @@ def columns_from_table(table: Table, spec: list[Column], where: str, *, unitless
                         f"{where}: column {name!r} has no unit; expected a unit convertible "
                         f"to {target}"
                     )
+            elif isinstance(unit, u.UnrecognizedUnit):
+                raise InputError(
+                    f"{where}: column {name!r} has unit {unit.name!r}, which is not a known "
+                    f"unit; expected a unit convertible to {target}"
+                )
             else:
                 try:
                     data = (data * u.Unit(unit)).to_value(target)
@@ -117,7 +126,8 @@ def columns_from_table(table: Table, spec: list[Column], where: str, *, unitless
         if np.any(bad):
             row = int(np.flatnonzero(bad)[0])
             raise InputError(
-                f"{where}: row {row + 1}, column {name!r}: value {data[row]!r}, expected {what}"
+                f"{where}: row {row + 1}, column {name!r}: value {float(data[row]):g}, "
+                f"expected {what}"
             )
         out[col.name] = data.astype(int) if col.integer else data
     return out

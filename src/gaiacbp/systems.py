@@ -49,10 +49,15 @@ def system_view(*, m_bin, distance_pc, p_planet_day, m_planet_mj, vmag=None, gma
         raise InputError("give exactly one of vmag or gmag")
     if p_bin_day is not None:
         require_positive("p_bin", p_bin_day)
-        if np.any(np.asarray(p_planet_day) <= np.asarray(p_bin_day)):
+        pp, pb = np.broadcast_arrays(np.asarray(p_planet_day, dtype=float),
+                                     np.asarray(p_bin_day, dtype=float))
+        bad = np.flatnonzero(np.ravel(pp <= pb))
+        if bad.size:  # name the first offending row (counted from 1) of a batch
+            i = int(bad[0])
+            row = f"row {i + 1}: " if pp.size > 1 else ""
             raise InputError(
-                f"p_planet = {np.min(p_planet_day):g} d: expected longer than the binary "
-                f"period {np.max(p_bin_day):g} d (a circumbinary orbit)"
+                f"{row}p_planet = {pp.flat[i]:g} d: expected longer than the binary period "
+                f"p_bin = {pb.flat[i]:g} d (a circumbinary orbit)"
             )
     if gmag is not None:
         g = jnp.asarray(gmag, dtype=float)

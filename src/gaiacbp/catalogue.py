@@ -1,0 +1,103 @@
+"""Survey and detection catalogues: the data model of inference.md §1.
+
+**Survey** (one row per searched binary): ``id``, ``distance`` [pc], ``m1``, ``m2`` [M☉],
+``p_bin`` [d], ``n_meas`` and either ``sigma_m`` [µas] or ``gmag`` (σ_m then follows from the
+model's precision model; an optional ``vi`` column gives the colour term); optionally
+``inc_bin``, ``node_bin`` [deg].
+
+**Detections** (one row per detected planet): ``host_id``, ``mass``, ``mass_err`` [M_J],
+``period``, ``period_err`` [d] and either ``phi``, ``phi_err`` [deg] (mutual inclination) or
+the orbit angles ``inc_bin``, ``inc_bin_err``, ``node_bin``, ``inc_planet``, ``inc_planet_err``,
+``node_planet`` [deg] with ``nodes_resolved`` (bool; false: each node is known modulo 180°).
+
+ECSV (default) or FITS, with units. Refused, with a message naming file, row and column:
+missing columns, missing or wrong units, NaNs, non-positive masses, periods or distances, a
+host id absent from the survey, duplicate ids.
+"""
+
+from pathlib import Path
+
+import numpy as np
+
+from .config import ModelConfig
+from .forecast import survey_sigma_m
+from .io import Column, InputError, check_unique, columns_from_table, read_table
+
+SURVEY_COLUMNS = [
+    Column("id", text=True),
+    Column("distance", "pc", positive=True),
+    Column("m1", "solMass", positive=True),
+    Column("m2", "solMass", positive=True),
+    Column("p_bin", "day", positive=True),
+    Column("n_meas", None, positive=True),
+    Column("sigma_m", "uas", required=False, positive=True),
+    Column("gmag", "mag", required=False),
+    Column("vi", "mag", required=False),
+    Column("inc_bin", "deg", required=False),
+    Column("node_bin", "deg", required=False),
+]
+
+DETECTION_COLUMNS = [
+    Column("host_id", text=True),
+    Column("mass", "jupiterMass", positive=True),
+    Column("mass_err", "jupiterMass", positive=True),
+    Column("period", "day", positive=True),
+    Column("period_err", "day", nonneg=True),
+]
+PHI_COLUMNS = [Column("phi", "deg", nonneg=True), Column("phi_err", "deg", positive=True)]
+ANGLE_COLUMNS = [
+    Column("inc_bin", "deg"), Column("inc_bin_err", "deg", nonneg=True),
+    Column("node_bin", "deg"),
+    Column("inc_planet", "deg"), Column("inc_planet_err", "deg", positive=True),
+    Column("node_planet", "deg"),
+]
+
+
+def _as_ids(values) -> np.ndarray:
+    return np.asarray([str(v) for v in np.asarray(values).tolist()])
+
+
+def read_survey(path: str | Path, model: ModelConfig) -> dict[str, np.ndarray]:
+    """Validated survey columns (σ_m resolved from G where needed)."""
+    where = str(path)
+    table = read_table(path)
+    if len(table) == 0:
+        raise InputError(f"{where}: the survey has no rows")
+    cols = columns_from_table(table, SURVEY_COLUMNS, where)
+    cols["id"] = _as_ids(cols["id"])
+    check_unique(cols["id"], "id", where)
+    if "sigma_m" not in cols:
+        if "gmag" not in cols:
+            raise InputError(f"{where}: missing column 'sigma_m' (or 'gmag')")
+        cols["sigma_m"] = np.asarray(survey_sigma_m(cols["gmag"], cols.get("vi"), model.gaia))
+    return cols
+
+
+def read_detections(path: str | Path, survey_ids: np.ndarray
+                    ) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """Validated detection columns and the survey row of each detection's host."""
+    where = str(path)
+    table = read_table(path)
+    angles = "phi" not in table.colnames
+    spec = DETECTION_COLUMNS + (ANGLE_COLUMNS if angles else PHI_COLUMNS)
+    if len(table) == 0:
+        return {c.name: np.zeros(0) for c in spec} | {"nodes_resolved": np.zeros(0, bool)}, \
+            np.zeros(0, dtype=int)
+    cols = columns_from_table(table, spec, where)
+    cols["host_id"] = _as_ids(cols["host_id"])
+    if angles:
+        if "nodes_resolved" not in table.colnames:
+            raise InputError(f"{where}: missing column 'nodes_resolved' (or give 'phi')")
+        cols["nodes_resolved"] = np.asarray(table["nodes_resolved"], dtype=bool)
+    if "id" in table.colnames:
+        check_unique(_as_ids(table["id"]), "id", where)
+    index = {v: i for i, v in enumerate(survey_ids.tolist())}
+    host = np.empty(len(table), dtype=int)
+    for i, h in enumerate(cols["host_id"].tolist()):
+        if h not in index:
+            raise InputError(f"{where}: row {i + 1}, column 'host_id': {h!r} is not in the survey")
+        host[i] = index[h]
+    return cols, host
+
+
+__all__ = ["DETECTION_COLUMNS", "SURVEY_COLUMNS", "read_detections", "read_survey"]

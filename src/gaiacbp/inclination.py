@@ -1,0 +1,124 @@
+r"""Mutual inclinations Φ between a binary's and its planet's orbits.
+
+Population: the planet's orbit normal n follows a Fisher (von Mises–Fisher) distribution about
+the binary's normal z with concentration κ = 1/σ_Φ² (σ_Φ in radians; ≈ Rayleigh in Φ for small
+σ_Φ), plus optionally an isotropic fraction f_iso:
+
+.. math:: p(n) = (1 − f_{iso})\, C(κ) e^{κ n·z} + f_{iso}/(4π),\qquad C(κ) = \frac{κ}{4π \sinh κ}.
+
+Measurement: the measured normal n_o scatters about n with a Fisher error of concentration
+κ_o = 1/σ_o². The convolution of two Fisher densities is closed form (Mardia & Jupp 2000,
+§9.3.2), so the density of the measured mutual inclination Φ_o, with the planet's true
+orientation integrated out, is exact — no quadrature:
+
+.. math:: p(Φ_o | σ_Φ) = 2π \sin Φ_o \left[(1 − f_{iso}) \frac{C(κ) C(κ_o)}{C(R)} + \frac{f_{iso}}{4π}\right],
+          \quad R = \sqrt{κ^2 + κ_o^2 + 2 κ κ_o \cos Φ_o}.
+
+Astrometry alone leaves each orbit's node ambiguous by 180°, so a measurement gives two
+candidates cos Φ_± = cos i_b cos i_p ± sin i_b sin i_p cos(Ω_b − Ω_p), and the measurement
+density is the mean of the two.
+"""
+
+import jax
+import jax.numpy as jnp
+
+from ._jax import as_float
+
+LOG_4PI = float(jnp.log(4.0 * jnp.pi))
+
+
+def log_sinh_over_x(x):
+    """ln(sinh x / x) for x > 0, stable for small and large x."""
+    x = as_float(x)
+    small = x < 1e-3
+    xs = jnp.where(small, 1.0, x)
+    big = xs + jnp.log1p(-jnp.exp(-2.0 * xs)) - jnp.log(2.0) - jnp.log(xs)
+    return jnp.where(small, x * x / 6.0, big)
+
+
+def log_fisher_norm(kappa):
+    """ln C(κ) = ln κ − ln 4π − ln sinh κ (density on the unit sphere)."""
+    return -LOG_4PI - log_sinh_over_x(kappa)
+
+
+def kappa_from_sigma_deg(sigma_deg):
+    """κ = 1/σ² with σ in radians."""
+    return 1.0 / jnp.deg2rad(as_float(sigma_deg)) ** 2
+
+
+def log_fisher_phi(phi, sigma_deg):
+    """ln p(Φ) of the Fisher population in Φ ∈ [0, π] [per radian]."""
+    k = kappa_from_sigma_deg(sigma_deg)
+    phi = as_float(phi)
+    return jnp.log(2.0 * jnp.pi) + log_fisher_norm(k) + k * jnp.cos(phi) + jnp.log(jnp.sin(phi))
+
+
+def log_measured_phi_density(phi_obs, sigma_phi_deg, sigma_obs_deg, isotropic_fraction=0.0):
+    """ln p(Φ_o | σ_Φ, f_iso) for a measurement of Fisher error σ_obs [per radian of Φ_o]."""
+    k = kappa_from_sigma_deg(sigma_phi_deg)
+    ko = kappa_from_sigma_deg(sigma_obs_deg)
+    phi_obs = as_float(phi_obs)
+    r = jnp.sqrt(k * k + ko * ko + 2.0 * k * ko * jnp.cos(phi_obs))
+    log_conv = log_fisher_norm(k) + log_fisher_norm(ko) - log_fisher_norm(r)
+    f = as_float(isotropic_fraction)
+    log_mix = jnp.logaddexp(jnp.log1p(-f) + log_conv, jnp.log(f) - LOG_4PI)
+    return jnp.log(2.0 * jnp.pi) + jnp.log(jnp.sin(phi_obs)) + log_mix
+
+
+def mutual_inclination_candidates(i_b, node_b, i_p, node_p):
+    """The two mutual inclinations [rad] allowed by the 180° node ambiguity (angles in rad):
+    (Φ with the measured nodes, Φ with one node flipped)."""
+    c = jnp.cos(i_b) * jnp.cos(i_p)
+    s = jnp.sin(i_b) * jnp.sin(i_p) * jnp.cos(node_b - node_p)
+    return jnp.arccos(jnp.clip(c + s, -1.0, 1.0)), jnp.arccos(jnp.clip(c - s, -1.0, 1.0))
+
+
+def orbit_normal(inc, node):
+    """Unit normal of an orbit of inclination ``inc`` and node ``node`` [rad] (sky frame)."""
+    return jnp.stack([jnp.sin(inc) * jnp.sin(node), -jnp.sin(inc) * jnp.cos(node),
+                      jnp.cos(inc)], axis=-1)
+
+
+def normal_angles(n):
+    """(inclination, node) [rad] of unit normals ``n`` [..., 3]; node in [0, 2π)."""
+    inc = jnp.arccos(jnp.clip(n[..., 2], -1.0, 1.0))
+    node = jnp.mod(jnp.arctan2(n[..., 0], -n[..., 1]), 2.0 * jnp.pi)
+    return inc, node
+
+
+def sample_fisher_about(key, axis, kappa):
+    """Unit vectors drawn from a Fisher distribution about unit vectors ``axis`` [..., 3]."""
+    k_w, k_psi = jax.random.split(key)
+    shape = axis.shape[:-1]
+    u = jax.random.uniform(k_w, shape, minval=1e-300, maxval=1.0)
+    kappa = jnp.broadcast_to(as_float(kappa), shape)
+    w = 1.0 + jnp.log(u + (1.0 - u) * jnp.exp(-2.0 * kappa)) / kappa  # cos of the offset
+    psi = jax.random.uniform(k_psi, shape, maxval=2.0 * jnp.pi)
+    # orthonormal basis (e1, e2) perpendicular to axis
+    helper = jnp.where(jnp.abs(axis[..., 2:3]) < 0.9, jnp.array([0.0, 0.0, 1.0]),
+                       jnp.array([1.0, 0.0, 0.0]))
+    e1 = jnp.cross(axis, helper)
+    e1 = e1 / jnp.linalg.norm(e1, axis=-1, keepdims=True)
+    e2 = jnp.cross(axis, e1)
+    s = jnp.sqrt(jnp.clip(1.0 - w * w, 0.0, 1.0))
+    return (w[..., None] * axis + s[..., None] * (jnp.cos(psi)[..., None] * e1
+                                                  + jnp.sin(psi)[..., None] * e2))
+
+
+def sample_isotropic(key, shape):
+    """Unit vectors uniform on the sphere."""
+    v = jax.random.normal(key, (*shape, 3))
+    return v / jnp.linalg.norm(v, axis=-1, keepdims=True)
+
+
+__all__ = [
+    "kappa_from_sigma_deg",
+    "log_fisher_norm",
+    "log_fisher_phi",
+    "log_measured_phi_density",
+    "mutual_inclination_candidates",
+    "normal_angles",
+    "orbit_normal",
+    "sample_fisher_about",
+    "sample_isotropic",
+]

@@ -1,0 +1,266 @@
+r"""The population likelihood: an inhomogeneous Poisson process with exact selection.
+
+Hyperparameters Λ = (η, a, M_max, σ_Φ) (sample sites ``eta``, ``mass_slope``, ``mass_max_mj``,
+``sigma_phi_deg``); the period ratio k, M_min, M_cap, the edge slope b and the isotropic fraction
+are fixed by the model file. For detections i with hosts h(i) (Mandel, Farr & Gair 2019;
+Loredo 2004):
+
+.. math::
+    \ln L(Λ) = −N_{exp}(Λ) + \sum_i \left[\ln η + \ln \int_{M_{lim,h(i)}}^{M_{cap}} p(M|Λ)\,
+               N(M_i^{obs} | M, σ_{M,i})\, dM + \ln p(Φ_i^{obs} | σ_Φ)\right],
+    \qquad N_{exp}(Λ) = η \sum_j S(M_{lim,j} | Λ).
+
+* The selection term N_exp is :func:`gaiacbp.selection.expected_yield` on the survey compressed
+  once (:func:`gaiacbp.selection.compress`) — the very function that computes the forecast — so
+  an evaluation costs O(mass bins), not O(survey).
+* The mass integral (the detection step 1[M ≥ M_lim] times the measurement density) is a
+  Gauss–Legendre rule in ln M on the window [max(M_lim, M_min, M^obs − 8σ), min(M_cap,
+  M^obs + 8σ)], split at M_max where the mass function has its kink.
+* The mutual-inclination term is closed form (:mod:`gaiacbp.inclination`): a Fisher measurement
+  error convolved with the Fisher population; with unresolved nodes it is the mean over the two
+  candidate Φ. Φ does not enter the detection criterion, so it needs no selection term.
+* The period carries no information on Λ while k is fixed (P_p = k P_bin exactly).
+
+The mass function's upper end: a hard truncation at a free M_max makes the likelihood
+discontinuous in M_max (NUTS then collapses to tiny steps). Our family keeps dN/dlnM continuous
+in M and M_max — a power law M^a up to M_max, M^−b above (b fixed) — see the model files.
+"""
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import numpyro
+import numpyro.distributions as dist
+
+from ._jax import as_float
+from .config import HYPERPARAMETERS, ModelConfig
+from .inclination import log_measured_phi_density
+from .io import InputError
+from .massfunction import MassFunction, log_pdf_lnm
+from .selection import CompressedSurvey, Survey, compress, expected_yield, mass_grid
+from .selection import survey_mass_limits
+
+N_GL: int = 48  # Gauss–Legendre nodes per side of the mass kink
+WINDOW_SIGMA: float = 8.0  # measurement window half-width in σ_M
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(N_GL)
+
+
+class Detections(NamedTuple):
+    """Detections aligned with their hosts (internal units; angles in radians)."""
+
+    ln_lo: jax.Array  # ln of the lower end of the mass window [ln M_J]
+    ln_hi: jax.Array  # ln of the upper end
+    m_obs: jax.Array  # measured mass [M_J]
+    m_err: jax.Array  # its uncertainty [M_J]
+    phi1: jax.Array  # mutual-inclination candidate 1 [rad]
+    phi2: jax.Array  # candidate 2 (equal to phi1 when nodes are resolved)
+    phi_err_deg: jax.Array  # angular error of the measured orbit normal [deg]
+    ambiguous: jax.Array  # 1.0 where the node ambiguity gives two candidates
+
+
+class PopulationData(NamedTuple):
+    """Everything the likelihood needs: the compressed survey and the detections."""
+
+    survey: CompressedSurvey
+    detections: Detections
+
+
+class FixedPopulation(NamedTuple):
+    """The population settings that are not sampled (from the model file)."""
+
+    m_min: float
+    m_cap: float
+    edge_slope: float
+    isotropic_fraction: float
+
+
+def fixed_population(model: ModelConfig) -> FixedPopulation:
+    p = model.planets
+    return FixedPopulation(p.mass_min_mj, p.mass_cap_mj, p.mass_edge_slope, p.isotropic_fraction)
+
+
+def mass_function(params: dict, fixed: FixedPopulation) -> MassFunction:
+    return MassFunction(params["mass_slope"], fixed.m_min, params["mass_max_mj"], fixed.m_cap,
+                        fixed.edge_slope)
+
+
+def fiducial_params(model: ModelConfig) -> dict[str, float]:
+    """The hyperparameters of the model file's forward model (the paper's fiducial point)."""
+    p = model.planets
+    return {"eta": p.occurrence, "mass_slope": p.mass_slope, "mass_max_mj": p.mass_max_mj,
+            "sigma_phi_deg": p.sigma_phi_deg}
+
+
+def _log_gauss(x, mu, sigma):
+    return -0.5 * ((x - mu) / sigma) ** 2 - jnp.log(sigma) - 0.5 * jnp.log(2.0 * jnp.pi)
+
+
+def _gl_logsumexp(log_f, a, b):
+    """ln ∫_a^b exp(log_f(u)) du by Gauss–Legendre (a ≤ b; −inf on an empty interval)."""
+    half = 0.5 * (b - a)
+    u = 0.5 * (a + b)[..., None] + half[..., None] * _GL_X
+    vals = log_f(u) + jnp.log(jnp.asarray(_GL_W))
+    return jax.nn.logsumexp(vals, axis=-1) + jnp.log(jnp.maximum(half, 1e-300))
+
+
+def log_mass_term(det: Detections, mf: MassFunction):
+    """ln ∫ p(M|Λ) 1[M ≥ M_lim] N(M^obs | M, σ) dM per detection."""
+    split = jnp.clip(jnp.log(as_float(mf.m_max)), det.ln_lo, det.ln_hi)
+
+    def log_f(u):
+        m = jnp.exp(u)
+        return (log_pdf_lnm(m, mf)
+                + _log_gauss(det.m_obs[..., None], m, det.m_err[..., None]))
+
+    left = _gl_logsumexp(log_f, det.ln_lo, split)
+    right = _gl_logsumexp(log_f, split, det.ln_hi)
+    return jnp.logaddexp(left, right)
+
+
+def log_phi_term(det: Detections, sigma_phi_deg, isotropic_fraction):
+    """ln p(Φ^obs | σ_Φ) per detection, the two-candidate mean where nodes are unresolved."""
+    l1 = log_measured_phi_density(det.phi1, sigma_phi_deg, det.phi_err_deg, isotropic_fraction)
+    l2 = log_measured_phi_density(det.phi2, sigma_phi_deg, det.phi_err_deg, isotropic_fraction)
+    both = jnp.logaddexp(l1, l2) - jnp.log(2.0)
+    return jnp.where(det.ambiguous > 0, both, l1)
+
+
+def log_likelihood(params: dict, data: PopulationData, fixed: FixedPopulation):
+    """ln L(Λ) and N_exp(Λ) for hyperparameters ``params`` (a dict of the four sites)."""
+    mf = mass_function(params, fixed)
+    eta = as_float(params["eta"])
+    n_exp = expected_yield(data.survey, eta, mf)[0]
+    det = data.detections
+    per_det = (jnp.log(eta) + log_mass_term(det, mf)
+               + log_phi_term(det, params["sigma_phi_deg"], fixed.isotropic_fraction))
+    return -n_exp + jnp.sum(per_det), n_exp
+
+
+def prior_distribution(spec: tuple):
+    fam, *v = spec
+    if fam == "uniform":
+        return dist.Uniform(v[0], v[1])
+    if fam == "loguniform":
+        return dist.LogUniform(v[0], v[1])
+    if fam == "normal":
+        return dist.Normal(v[0], v[1])
+    if fam == "truncnormal":
+        return dist.TruncatedNormal(v[0], v[1], low=v[2], high=v[3])
+    raise ValueError(f"no distribution for prior family {fam!r}")
+
+
+def resolve_priors(model: ModelConfig) -> dict[str, tuple]:
+    """Priors of every hyperparameter; those the model file does not set are fixed at the
+    forward model's value (a ``fixed`` prior)."""
+    given = dict(model.priors)
+    fid = fiducial_params(model)
+    return {name: given.get(name, ("fixed", fid[name])) for name in HYPERPARAMETERS}
+
+
+def population_model(data: PopulationData, fixed: FixedPopulation, priors: dict[str, tuple]):
+    """NumPyro model: hyperparameters as sample sites, the likelihood through ``factor``."""
+    params = {}
+    for name in HYPERPARAMETERS:
+        spec = priors[name]
+        if spec[0] == "fixed":
+            params[name] = numpyro.deterministic(name, jnp.asarray(spec[1]))
+        else:
+            params[name] = numpyro.sample(name, prior_distribution(spec))
+    log_l, n_exp = log_likelihood(params, data, fixed)
+    numpyro.deterministic("n_expected", n_exp)
+    numpyro.factor("log_likelihood", log_l)
+
+
+# --- data preparation ----------------------------------------------------------------------
+
+def survey_arrays(cols: dict) -> Survey:
+    """A :class:`Survey` from validated survey columns (σ_m already resolved)."""
+    return Survey(
+        m_bin=jnp.asarray(cols["m1"] + cols["m2"]),
+        p_bin=jnp.asarray(cols["p_bin"]),
+        distance=jnp.asarray(cols["distance"]),
+        sigma_m=jnp.asarray(cols["sigma_m"]),
+        n_meas=jnp.asarray(cols["n_meas"], dtype=float),
+    )
+
+
+def prepare_data(survey: Survey, host_index: np.ndarray, det_cols: dict, model: ModelConfig,
+                 *, where: str = "detections") -> PopulationData:
+    """Compress ``survey`` and align detections with their hosts (rows of ``survey``).
+
+    ``det_cols`` holds ``mass``, ``mass_err`` [M_J] and either ``phi``, ``phi_err`` [deg] or
+    the orbit angles ``inc_bin``, ``node_bin``, ``inc_planet``, ``node_planet`` [deg] with
+    ``inc_bin_err``, ``inc_planet_err`` and ``nodes_resolved``.
+    """
+    g, p = model.gaia, model.planets
+    m_lim, acc = survey_mass_limits(survey, period_ratio=p.period_ratio,
+                                    snr_threshold=g.snr_threshold, duration_day=g.duration_day)
+    acc_np = np.asarray(acc)
+    if not acc_np.any():
+        raise InputError(
+            f"survey has no accessible binary: none has P_bin <= {g.duration_day / p.period_ratio:.1f}"
+            f" d (planet period {p.period_ratio:g} x P_bin within the {g.duration_yr:g}-yr mission)"
+        )
+    edges = mass_grid(p.mass_min_mj, p.mass_cap_mj)
+    cs = compress(m_lim, acc, edges)
+    n = len(host_index)
+    m_lim_h = np.asarray(m_lim)[host_index] if n else np.zeros(0)
+    m_obs = np.asarray(det_cols["mass"], dtype=float)
+    m_err = np.asarray(det_cols["mass_err"], dtype=float)
+    lo = np.maximum.reduce([m_lim_h, np.full(n, p.mass_min_mj), m_obs - WINDOW_SIGMA * m_err])
+    hi = np.minimum(p.mass_cap_mj, m_obs + WINDOW_SIGMA * m_err)
+    for i in range(n):
+        if not acc_np[host_index[i]]:
+            raise InputError(f"{where}: row {i + 1}: host's period is not accessible at k = "
+                             f"{p.period_ratio:g} (no planet of this host can be detected)")
+        if not lo[i] < hi[i]:
+            raise InputError(
+                f"{where}: row {i + 1}, column 'mass': {m_obs[i]:g} M_J is more than "
+                f"{WINDOW_SIGMA:g} sigma outside [host detection limit {m_lim_h[i]:.3g}, "
+                f"{p.mass_cap_mj:g}] M_J"
+            )
+    if "phi" in det_cols:
+        phi1 = np.deg2rad(det_cols["phi"])
+        phi2 = phi1
+        phi_err = np.asarray(det_cols["phi_err"], dtype=float)
+        ambiguous = np.zeros(n)
+    else:
+        from .inclination import mutual_inclination_candidates
+
+        rad = {k: np.deg2rad(det_cols[k]) for k in ("inc_bin", "node_bin", "inc_planet",
+                                                    "node_planet")}
+        c1, c2 = mutual_inclination_candidates(rad["inc_bin"], rad["node_bin"],
+                                               rad["inc_planet"], rad["node_planet"])
+        phi1, phi2 = np.asarray(c1), np.asarray(c2)
+        phi_err = np.hypot(det_cols["inc_planet_err"], det_cols["inc_bin_err"])
+        ambiguous = 1.0 - np.asarray(det_cols["nodes_resolved"], dtype=float)
+    # keep Φ strictly inside (0, π) where its density has a sin Φ factor
+    clip = 1e-9
+    det = Detections(
+        ln_lo=jnp.log(jnp.asarray(lo)), ln_hi=jnp.log(jnp.asarray(hi)),
+        m_obs=jnp.asarray(m_obs), m_err=jnp.asarray(m_err),
+        phi1=jnp.clip(jnp.asarray(phi1), clip, np.pi - clip),
+        phi2=jnp.clip(jnp.asarray(phi2), clip, np.pi - clip),
+        phi_err_deg=jnp.asarray(phi_err), ambiguous=jnp.asarray(ambiguous),
+    )
+    return PopulationData(cs, det)
+
+
+__all__ = [
+    "Detections",
+    "FixedPopulation",
+    "PopulationData",
+    "fiducial_params",
+    "fixed_population",
+    "log_likelihood",
+    "log_mass_term",
+    "log_phi_term",
+    "mass_function",
+    "population_model",
+    "prepare_data",
+    "prior_distribution",
+    "resolve_priors",
+    "survey_arrays",
+]
