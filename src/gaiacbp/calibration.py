@@ -1,15 +1,16 @@
 r"""Calibration of the planet mass function against the paper's r̄_det column (science.md §6).
 
 The paper's f_p(M) (synthesised from radial-velocity surveys) is not available in numbers, so
-the default mass-function parameters θ = (a, M_max, b) of :mod:`gaiacbp.massfunction` are
-fitted once so that the fiducial forecast reproduces Table 1's r̄_det per shell:
+the shape parameters θ = (c, M_turn, a) of :mod:`gaiacbp.massfunction` — the turnover slope,
+the turnover mass and the power law above it — are fitted once so that the fiducial forecast
+reproduces Table 1's r̄_det per shell:
 
 .. math:: \hat θ = \arg\min_θ \sum_s \left[\bar r_{det,s}(θ) − \bar r^{paper}_{det,s}\right]^2 .
 
-M_min and M_cap stay at the paper's 0.31 and 30 M_J. The synthetic binaries are drawn once
-(fixed seed) and compressed per shell; each trial θ then costs one
+The bounds stay at the paper's hard 0.31 and 30 M_J (M_max = M_cap = 30). The synthetic
+binaries are drawn once (fixed seed) and compressed per shell; each trial θ then costs one
 :func:`gaiacbp.selection.detection_sum`. The minimiser is a coarse grid followed by BFGS in
-(a, ln M_max, ln b). This is the one place where the model is fitted to the reference numbers.
+(c, ln M_turn, a). This is the one place where the model is fitted to the reference numbers.
 """
 
 import itertools
@@ -22,7 +23,6 @@ from jax.scipy.optimize import minimize
 
 from .config import ModelConfig
 from .forecast import plan_shells, run_forecast
-from .massfunction import MassFunction
 from .selection import compress, detection_sum, mass_grid
 
 
@@ -34,36 +34,36 @@ def read_reference_table(path: str | Path):
 
 
 def calibrate_mass_function(model: ModelConfig, r_det_ref, *, seed: int | None = None,
-                            slopes=np.arange(-0.6, 1.21, 0.15),
-                            m_maxes=(1.5, 2.0, 3.0, 4.0, 6.0, 10.0),
-                            edge_slopes=(0.1, 0.3, 0.6, 1.0, 2.0)) -> dict:
-    """Fit (a, M_max, b) to the reference r̄_det per shell; returns the fit and its residuals."""
+                            turn_slopes=(0.5, 1.0, 2.0, 3.0, 4.0, 6.0),
+                            turn_masses=(0.4, 0.6, 0.9, 1.3, 2.0, 3.0),
+                            slopes=(-0.8, -0.5, -0.31, -0.15, 0.0, 0.3)) -> dict:
+    """Fit (c, M_turn, a) to the reference r̄_det per shell; returns the fit and residuals."""
     p = model.planets
     _, sample = run_forecast(model, seed=seed, return_sample=True)
     plan = plan_shells(model)
     n_shell = len(plan.r_out)
-    edges = mass_grid(p.mass_min_mj, p.mass_cap_mj)
+    edges = mass_grid(p.mass_min_mj, p.mass_cap_mj, breaks_mj=(p.mass_max_mj,))
     cs = compress(jnp.asarray(sample["m_lim"]), jnp.ones(sample["m_lim"].shape, bool), edges,
                   segments=jnp.asarray(sample["shell"]), n_segments=n_shell)
     n_s = jnp.asarray(plan.n_sample, dtype=float)
     ref = jnp.asarray(np.asarray(r_det_ref, dtype=float))
 
     def r_det(theta):
-        a, ln_mmax, ln_b = theta
-        mf = MassFunction(a, p.mass_min_mj, jnp.exp(ln_mmax), p.mass_cap_mj, jnp.exp(ln_b))
+        c, ln_turn, a = theta
+        mf = p.mass_function(slope=a)._replace(turn_mj=jnp.exp(ln_turn), turn_slope=c)
         return detection_sum(cs, mf) / n_s
 
     loss = jax.jit(lambda th: jnp.sum((r_det(th) - ref) ** 2))
-    grid = [np.array([a, np.log(m), np.log(b)])
-            for a, m, b in itertools.product(slopes, m_maxes, edge_slopes)]
+    grid = [np.array([c, np.log(m), a])
+            for c, m, a in itertools.product(turn_slopes, turn_masses, slopes)]
     start = min(grid, key=lambda th: float(loss(jnp.asarray(th))))
-    res = minimize(loss, jnp.asarray(start), method="BFGS")
+    res = jax.jit(lambda x0: minimize(loss, x0, method="BFGS"))(jnp.asarray(start))
     th = np.asarray(res.x)
     resid = np.asarray(r_det(res.x) - ref)
     return {
-        "mass_slope": float(th[0]),
-        "mass_max_mj": float(np.exp(th[1])),
-        "mass_edge_slope": float(np.exp(th[2])),
+        "mass_turn_slope": float(th[0]),
+        "mass_turn_mj": float(np.exp(th[1])),
+        "mass_slope": float(th[2]),
         "rms": float(np.sqrt(np.mean(resid**2))),
         "max_abs": float(np.max(np.abs(resid))),
         "residuals": resid,

@@ -59,6 +59,8 @@ SCHEMA: dict[str, dict[str, Setting]] = {
         "mass_max_mj": Setting(float, 30.0, "pos"),
         "mass_cap_mj": Setting(float, 30.0, "pos"),
         "mass_edge_slope": Setting(float, _INF, "pos"),
+        "mass_turn_mj": Setting(float, 0.0, "nonneg"),
+        "mass_turn_slope": Setting(float, 0.0),
         "sigma_phi_deg": Setting(float, 10.0, "pos"),
         "isotropic_fraction": Setting(float, 0.0, "frac"),
     },
@@ -286,13 +288,17 @@ class PlanetConfig:
     mass_max_mj: float
     mass_cap_mj: float
     mass_edge_slope: float
+    mass_turn_mj: float
+    mass_turn_slope: float
     sigma_phi_deg: float
     isotropic_fraction: float
 
-    def mass_function(self) -> MassFunction:
+    def mass_function(self, *, slope=None, m_max=None) -> MassFunction:
+        """The mass function, with the two sampled hyperparameters optionally replaced."""
         return MassFunction(
-            self.mass_slope, self.mass_min_mj, self.mass_max_mj, self.mass_cap_mj,
-            self.mass_edge_slope,
+            self.mass_slope if slope is None else slope, self.mass_min_mj,
+            self.mass_max_mj if m_max is None else m_max, self.mass_cap_mj,
+            self.mass_edge_slope, self.mass_turn_mj, self.mass_turn_slope,
         )
 
 

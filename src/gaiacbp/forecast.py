@@ -187,7 +187,7 @@ class Forecast:
 
 def forecast_edges(model: ModelConfig):
     p = model.planets
-    return mass_grid(p.mass_min_mj, p.mass_cap_mj, breaks_mj=(p.mass_max_mj,))
+    return mass_grid(p.mass_min_mj, p.mass_cap_mj, breaks_mj=(p.mass_turn_mj, p.mass_max_mj))
 
 
 def run_forecast(model: ModelConfig, *, seed: int | None = None, mass_function=None,

@@ -23,7 +23,8 @@ Loredo 2004):
 
 The mass function's upper end: a hard truncation at a free M_max makes the likelihood
 discontinuous in M_max (NUTS then collapses to tiny steps). Our family keeps dN/dlnM continuous
-in M and M_max — a power law M^a up to M_max, M^−b above (b fixed) — see the model files.
+in M and M_max — a power law M^a up to M_max, M^−b above (b fixed, up to a fixed M_cap) — see
+:mod:`gaiacbp.massfunction` and the model files.
 """
 
 from typing import NamedTuple
@@ -70,20 +71,18 @@ class PopulationData(NamedTuple):
 class FixedPopulation(NamedTuple):
     """The population settings that are not sampled (from the model file)."""
 
-    m_min: float
-    m_cap: float
-    edge_slope: float
+    mass_function: MassFunction  # its slope and M_max are replaced by the sampled values
     isotropic_fraction: float
 
 
 def fixed_population(model: ModelConfig) -> FixedPopulation:
     p = model.planets
-    return FixedPopulation(p.mass_min_mj, p.mass_cap_mj, p.mass_edge_slope, p.isotropic_fraction)
+    return FixedPopulation(p.mass_function(), p.isotropic_fraction)
 
 
 def mass_function(params: dict, fixed: FixedPopulation) -> MassFunction:
-    return MassFunction(params["mass_slope"], fixed.m_min, params["mass_max_mj"], fixed.m_cap,
-                        fixed.edge_slope)
+    """The mass function at hyperparameters ``params`` (``mass_slope``, ``mass_max_mj``)."""
+    return fixed.mass_function._replace(slope=params["mass_slope"], m_max=params["mass_max_mj"])
 
 
 def fiducial_params(model: ModelConfig) -> dict[str, float]:
@@ -203,7 +202,7 @@ def prepare_data(survey: Survey, host_index: np.ndarray, det_cols: dict, model: 
             f"survey has no accessible binary: none has P_bin <= {g.duration_day / p.period_ratio:.1f}"
             f" d (planet period {p.period_ratio:g} x P_bin within the {g.duration_yr:g}-yr mission)"
         )
-    edges = mass_grid(p.mass_min_mj, p.mass_cap_mj)
+    edges = mass_grid(p.mass_min_mj, p.mass_cap_mj, breaks_mj=(p.mass_turn_mj,))
     cs = compress(m_lim, acc, edges)
     n = len(host_index)
     m_lim_h = np.asarray(m_lim)[host_index] if n else np.zeros(0)

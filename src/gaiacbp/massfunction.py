@@ -1,21 +1,22 @@
-r"""The planet mass function: a power law in dN/dlnM with a soft or hard upper edge.
+r"""The planet mass function: a broken power law in dN/dlnM with a soft or hard upper edge.
 
 .. math::
     \frac{dN}{d\ln M} \propto \begin{cases}
-        (M/M_{max})^{a} & M_{min} \le M \le M_{max}\\
-        (M/M_{max})^{-b} & M_{max} < M \le M_{cap}
+        (M_{turn}/M_{max})^{a} (M/M_{turn})^{c} & M_{min} \le M < M_{turn}\quad\text{(turnover)}\\
+        (M/M_{max})^{a} & M_{turn} \le M \le M_{max}\\
+        (M/M_{max})^{-b} & M_{max} < M \le M_{cap}\quad\text{(upper edge)}
     \end{cases}
 
-normalised on [M_min, M_cap]. The slope ``a`` is Cumming et al. (2008)'s parametrisation
-(a = −0.31 for giant planets). ``b`` (``edge_slope``) is the steepness of the fall-off above
-M_max: ``b = inf`` is the hard truncation of Sahlmann et al. (2015) (f_p on [0.31, 30] M_J); a
-finite b keeps the density continuous in M and in M_max, which the sampler needs (a hard edge
-makes the likelihood discontinuous in M_max). When M_max ≥ M_cap the density is a single
-power law on [M_min, M_cap].
+normalised on [M_min, M_cap]. ``slope`` a is the power law of Cumming et al. (2008)
+(a = −0.31 for giant planets); ``turn_mj``/``turn_slope`` (M_turn, c) describe a low-mass
+turnover (M_turn ≤ M_min: none); ``edge_slope`` b is the steepness above M_max. ``b = inf`` is a
+hard truncation, as in Sahlmann et al. (2015) (f_p on [0.31, 30] M_J). A finite b keeps the
+density continuous in M and in M_max, which a sampler needs: with a hard edge the likelihood is
+discontinuous in M_max. Knots are clipped to M_min ≤ M_turn ≤ M_max ≤ M_cap.
 
-Everything is closed form: with Φ(M) the unnormalised cumulative mass function, the fraction of
-planets above a detection limit is S(M_lim) = (Φ(M_cap) − Φ(M_lim)) / Φ(M_cap). Each segment
-integrates as ∫ x^s dln x = x_0^s Δ exprel(s Δ), Δ = ln(x_1/x_0), stable at s → 0.
+Everything is closed form: each segment integrates as ∫_0^Δ e^{s t} dt = Δ exprel(sΔ), stable
+at s → 0; the survival function S(M_lim) = 1 − Φ(M_lim)/Φ(M_cap) gives the fraction of planets
+above a detection limit, and the quantile function inverts Φ segment by segment.
 """
 
 from typing import NamedTuple
@@ -28,37 +29,41 @@ from ._jax import as_float, exprel
 class MassFunction(NamedTuple):
     """Parameters of the planet mass function (masses in M_J). Fields may be JAX arrays."""
 
-    slope: float  # a in dN/dlnM ∝ M^a below M_max
+    slope: float  # a: dN/dlnM ∝ M^a on [M_turn, M_max]
     m_min: float  # lower bound [M_J]
-    m_max: float  # upper edge [M_J]: end of the power law
+    m_max: float  # upper end of the power law [M_J]
     m_cap: float  # absolute upper bound of the density [M_J]
     edge_slope: float = float("inf")  # b: dN/dlnM ∝ M^-b above M_max (inf: hard truncation)
+    turn_mj: float = 0.0  # M_turn: below it dN/dlnM ∝ M^c (≤ M_min: no turnover)
+    turn_slope: float = 0.0  # c
 
 
-def _seg(s, ln_lo, ln_hi):
-    """∫_{ln_lo}^{ln_hi} e^{s (u − 0)} du for ln_hi ≥ ln_lo (0 if ln_hi ≤ ln_lo)."""
-    d = jnp.maximum(ln_hi - ln_lo, 0.0)
-    return jnp.exp(s * ln_lo) * d * exprel(s * d)
-
-
-def _edge(mf: MassFunction):
-    ln_min = jnp.log(as_float(mf.m_min))
-    ln_cap = jnp.log(as_float(mf.m_cap))
-    ln_max = jnp.clip(jnp.log(as_float(mf.m_max)), ln_min, ln_cap)
-    return ln_min, ln_max, ln_cap
+def _segments(mf: MassFunction):
+    """Knots (ln M), slopes and log-densities at each segment's start."""
+    u_min = jnp.log(as_float(mf.m_min))
+    u_cap = jnp.log(as_float(mf.m_cap))
+    u_max = jnp.clip(jnp.log(as_float(mf.m_max)), u_min, u_cap)
+    u_turn = jnp.clip(jnp.log(jnp.maximum(as_float(mf.turn_mj), 1e-300)), u_min, u_max)
+    a, c = as_float(mf.slope), as_float(mf.turn_slope)
+    b = as_float(mf.edge_slope)
+    hard = jnp.isinf(b)
+    b_safe = jnp.where(hard, 1.0, b)
+    lo = (u_min, u_turn, u_max)
+    hi = (u_turn, u_max, u_cap)
+    slopes = (c, a, -b_safe)
+    ld_turn = a * (u_turn - u_max)
+    start = (ld_turn + c * (u_min - u_turn), ld_turn, jnp.zeros_like(u_max))
+    alive = (True, True, ~hard)
+    return lo, hi, slopes, start, alive
 
 
 def _cumulative(ln_m, mf: MassFunction):
-    """Unnormalised Φ(M) = ∫_{M_min}^{M} dN, in units where dN/dlnM = 1 at M_max."""
-    ln_min, ln_max, ln_cap = _edge(mf)
-    a = as_float(mf.slope)
-    b = as_float(mf.edge_slope)
-    u = jnp.clip(ln_m, ln_min, ln_cap)
-    lower = _seg(a, ln_min - ln_max, jnp.minimum(u, ln_max) - ln_max)
-    hard = jnp.isinf(b)
-    b_safe = jnp.where(hard, 1.0, b)
-    upper = _seg(-b_safe, 0.0, jnp.maximum(u, ln_max) - ln_max)
-    return lower + jnp.where(hard, 0.0, upper)
+    """Unnormalised Φ(M) = ∫_{M_min}^{M} dN/dlnM dlnM (dN/dlnM = 1 at M_max)."""
+    total = 0.0
+    for lo, hi, s, st, alive in zip(*_segments(mf), strict=True):
+        d = jnp.clip(ln_m, lo, hi) - lo
+        total = total + jnp.where(alive, jnp.exp(st) * d * exprel(s * d), 0.0)
+    return total
 
 
 def log_norm(mf: MassFunction):
@@ -78,17 +83,21 @@ def cdf(m_mj, mf: MassFunction):
     return 1.0 - survival(m_mj, mf)
 
 
+def local_slope(ln_m, mf: MassFunction):
+    """d ln(dN/dlnM) / d ln M at ``ln_m`` (c, a or −b by segment; 0 where the density is 0)."""
+    (lo1, lo2, lo3), _, (c, a, mb), _, (_, _, alive3) = _segments(mf)
+    return jnp.where(ln_m < lo2, c, jnp.where(ln_m <= lo3, a, jnp.where(alive3, mb, 0.0)))
+
+
 def log_pdf_lnm(m_mj, mf: MassFunction):
     """ln p(ln M): log density per unit ln M [−inf outside the support]."""
-    ln_m = jnp.log(as_float(m_mj))
-    ln_min, ln_max, ln_cap = _edge(mf)
-    a = as_float(mf.slope)
-    b = as_float(mf.edge_slope)
-    x = ln_m - ln_max
-    hard = jnp.isinf(b)
-    above = jnp.where(hard, -jnp.inf, -jnp.where(hard, 1.0, b) * x)
-    lp = jnp.where(x <= 0.0, a * x, above)
-    inside = (ln_m >= ln_min) & (ln_m <= ln_cap)
+    u = jnp.log(as_float(m_mj))
+    (lo1, lo2, lo3), (_, _, hi3), (c, a, mb), (st1, st2, st3), (_, _, alive3) = _segments(mf)
+    lp = jnp.where(
+        u < lo2, st1 + c * (u - lo1),
+        jnp.where(u <= lo3, st2 + a * (u - lo2), jnp.where(alive3, st3 + mb * (u - lo3), -jnp.inf)),
+    )
+    inside = (u >= lo1) & (u <= hi3)
     return jnp.where(inside, lp - log_norm(mf), -jnp.inf)
 
 
@@ -100,26 +109,33 @@ def log_pdf(m_mj, mf: MassFunction):
 def quantile(p, mf: MassFunction):
     """Inverse CDF [M_J] at probability ``p`` (for sampling by inversion)."""
     p = as_float(p)
-    ln_min, ln_max, ln_cap = _edge(mf)
-    a = as_float(mf.slope)
-    b = as_float(mf.edge_slope)
-    total = _cumulative(ln_cap, mf)
-    lower_mass = _seg(a, ln_min - ln_max, 0.0)
-    target = p * total
-    # lower segment: ∫_{ln_min-ln_max}^{x} e^{a u} du = target
-    x0 = ln_min - ln_max
-    safe_a = jnp.where(jnp.abs(a) < 1e-8, 1.0, a)
-    x_low = jnp.where(
-        jnp.abs(a) < 1e-8,
-        x0 + target,
-        jnp.log(jnp.maximum(jnp.exp(a * x0) + safe_a * target, 1e-300)) / safe_a,
-    )
-    hard = jnp.isinf(b)
-    bs = jnp.where(hard, 1.0, b)
-    rest = jnp.maximum(target - lower_mass, 0.0)
-    x_up = -jnp.log(jnp.maximum(1.0 - bs * rest, 1e-300)) / bs
-    x = jnp.where(target <= lower_mass, x_low, jnp.where(hard, 0.0, x_up))
-    return jnp.exp(jnp.clip(x + ln_max, ln_min, ln_cap))
+    lo, hi, slopes, start, alive = _segments(mf)
+    target = p * _cumulative(hi[2], mf)
+    result = lo[0]
+    done = jnp.zeros_like(target, dtype=bool)
+    base = 0.0
+    for lo_s, hi_s, s, st, al in zip(lo, hi, slopes, start, alive, strict=True):
+        d = hi_s - lo_s
+        mass = jnp.where(al, jnp.exp(st) * d * exprel(s * d), 0.0)
+        r = jnp.maximum(target - base, 0.0) / jnp.exp(st)
+        safe_s = jnp.where(jnp.abs(s) < 1e-10, 1.0, s)
+        x = jnp.where(jnp.abs(s) < 1e-10, r, jnp.log1p(jnp.maximum(safe_s * r, -1.0 + 1e-16))
+                      / safe_s)
+        here = (~done) & (target <= base + mass) & al
+        result = jnp.where(here, lo_s + jnp.clip(x, 0.0, d), result)
+        done = done | here
+        base = base + mass
+    result = jnp.where(done, result, hi[2])
+    return jnp.exp(jnp.clip(result, lo[0], hi[2]))
 
 
-__all__ = ["MassFunction", "cdf", "log_norm", "log_pdf", "log_pdf_lnm", "quantile", "survival"]
+__all__ = [
+    "MassFunction",
+    "cdf",
+    "local_slope",
+    "log_norm",
+    "log_pdf",
+    "log_pdf_lnm",
+    "quantile",
+    "survival",
+]

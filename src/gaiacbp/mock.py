@@ -2,22 +2,29 @@ r"""Mock Gaia catalogues (inference.md §5): a survey, its detections and the tr
 
 Given true hyperparameters Λ and a PRNG key:
 
-1. the survey: N ~ Poisson(ρ (4π/3) r_max³ f_bin) binaries from the binary population,
-   distances uniform in volume out to ``mock.r_max_pc`` (not at shell edges), isotropic
-   orientations, σ_m from their G magnitudes;
-2. planets: Poisson(η) per binary (the Poisson process the likelihood assumes), masses from
-   the mass function, P_p = k P_bin, orbit normals from the Fisher distribution about the
-   binary's (or isotropic, with probability f_iso);
-3. detection: :func:`gaiacbp.selection.is_detected` — the same step criterion as the forecast
-   and the likelihood;
-4. measurements of each detected planet, at its S/N = a_1,p √N_m / σ_m:
+1. the survey (:func:`draw_survey`): N ~ Poisson(ρ (4π/3) r_max³ f_bin) binaries from the
+   binary population, distances uniform in volume out to ``mock.r_max_pc`` (not at shell
+   edges), isotropic orientations, σ_m from their G magnitudes;
+2. the detected planets (:func:`draw_detected`): planets arrive as a Poisson process of rate η
+   per binary (the process the likelihood assumes), with masses from the mass function,
+   P_p = k P_bin and orbit normals Fisher-distributed about the binary's (isotropic with
+   probability f_iso). By Poisson thinning, binary j has Poisson(η S(M_lim,j)) *detected*
+   planets, with masses from the mass function above M_lim,j — the step criterion
+   :func:`gaiacbp.selection.is_detected`, the same as in the forecast and the likelihood — and
+   Poisson(η (1 − S)) undetected ones, which are only counted;
+3. measurements of each detected planet at its S/N = a_1,p √N_m / σ_m (:func:`measure`):
    fractional mass error sqrt((√2/(S/N))² + ((2/3) σ_Mbin/M_bin)²) (M_p ∝ M_bin^{2/3} at fixed
    a_1,p), orbit-normal error 10° × 20/(S/N) as a Fisher scatter of the normal, the binary's
    normal 0.5°, fractional period error 0.002 × 20/(S/N). With ``nodes_resolved = false`` both
    nodes are reported modulo 180°.
+
+The same functions draw the posterior-predictive catalogues of :mod:`gaiacbp.predictive`.
+Arrays are padded to fixed sizes so that each stage compiles once per size class.
 """
 
 import json
+import math
+from functools import partial
 from pathlib import Path
 
 import astropy.units as u
@@ -36,112 +43,236 @@ from .inclination import (
     sample_isotropic,
 )
 from .io import write_table
-from .likelihood import fiducial_params
-from .massfunction import MassFunction, quantile
+from .likelihood import fiducial_params, fixed_population, mass_function
+from .massfunction import cdf, quantile, survival
 from .orbits import planet_signature_uas, snr
 from .photometry import distance_modulus
 from .population import draw_binaries, draw_distances
-from .selection import Survey, compress, expected_yield, is_detected, mass_grid
-from .selection import survey_mass_limits
+from .selection import Survey, compress, expected_yield, mass_grid, survey_mass_limits
+
+PAD = 256  # detections are padded to a multiple of this
+SURVEY_PAD = 4096  # survey arrays are padded to a multiple of this inside jitted stages
+
+
+def _pad(n: int, unit: int = PAD) -> int:
+    return max(unit, unit * math.ceil(n / unit))
+
+
+def _padded(x, n_pad, value=0.0):
+    x = jnp.asarray(x)
+    return jnp.pad(x, [(0, n_pad - x.shape[0])] + [(0, 0)] * (x.ndim - 1), constant_values=value)
+
+
+@partial(jax.jit, static_argnames=("model", "n"))
+def _survey_arrays(key, *, model: ModelConfig, n: int):
+    b, g, mk = model.binaries, model.gaia, model.mock
+    k_b, k_d, k_i, k_o = jax.random.split(key, 4)
+    bins = draw_binaries(k_b, b, n)
+    d = draw_distances(k_d, mk.r_max_pc, n)
+    gmag = bins["abs_g"] + distance_modulus(d)
+    return {
+        "m1": bins["m1"], "m2": bins["m2"], "p_bin": bins["p_bin"], "distance": d,
+        "gmag": gmag, "sigma_m": survey_sigma_m(gmag, bins["vi"], g),
+        "n_meas": jnp.full(n, float(g.n_meas)),
+        "inc_bin": jnp.arccos(jax.random.uniform(k_i, (n,), minval=-1.0, maxval=1.0)),
+        "node_bin": jax.random.uniform(k_o, (n,), maxval=2.0 * jnp.pi),
+    }
+
+
+def draw_survey(model: ModelConfig, key) -> dict[str, np.ndarray]:
+    """A mock survey: arrays ``m1``, ``m2`` [M☉], ``p_bin`` [d], ``distance`` [pc], ``gmag``,
+    ``sigma_m`` [µas], ``n_meas``, ``inc_bin``, ``node_bin`` [rad]."""
+    b, mk = model.binaries, model.mock
+    k_n, k_s = jax.random.split(key)
+    n_exp = b.density_pc3 * 4.0 / 3.0 * math.pi * mk.r_max_pc**3 * b.binary_fraction
+    n = int(jax.random.poisson(k_n, n_exp))
+    arrays = _survey_arrays(k_s, model=model, n=_pad(n, SURVEY_PAD))
+    return {k: np.asarray(v)[:n] for k, v in arrays.items()}
+
+
+def survey_of(arrays: dict) -> Survey:
+    return Survey(jnp.asarray(arrays["m1"] + arrays["m2"]), jnp.asarray(arrays["p_bin"]),
+                  jnp.asarray(arrays["distance"]), jnp.asarray(arrays["sigma_m"]),
+                  jnp.asarray(arrays["n_meas"], dtype=float))
+
+
+@jax.jit
+def _detected_counts(key, eta, mf, m_lim, acc):
+    s = jnp.where(acc, survival(m_lim, mf), 0.0)
+    k_d, k_u = jax.random.split(key)
+    n_det = jax.random.poisson(k_d, eta * s)
+    n_undet = jax.random.poisson(k_u, eta * jnp.sum(1.0 - s))
+    return n_det, n_undet
+
+
+@partial(jax.jit, static_argnames=("n_pad",))
+def _detected_planets(key, n_det, mf, sigma_phi_deg, f_iso, m_lim, inc_b, node_b, *, n_pad):
+    host = jnp.repeat(jnp.arange(n_det.shape[0]), n_det, total_repeat_length=n_pad)
+    k_m, k_f, k_i, k_s = jax.random.split(key, 4)
+    c_lo = cdf(m_lim[host], mf)
+    u = c_lo + (1.0 - c_lo) * jax.random.uniform(k_m, (n_pad,))
+    mass = quantile(u, mf)
+    z_b = orbit_normal(inc_b[host], node_b[host])
+    n_f = sample_fisher_about(k_f, z_b, kappa_from_sigma_deg(sigma_phi_deg))
+    iso = jax.random.uniform(k_i, (n_pad,)) < f_iso
+    n_p = jnp.where(iso[:, None], sample_isotropic(k_s, (n_pad,)), n_f)
+    return host, mass, n_p, z_b
+
+
+@jax.jit
+def _limits(survey: Survey, period_ratio, snr_threshold, duration_day):
+    return survey_mass_limits(survey, period_ratio=period_ratio, snr_threshold=snr_threshold,
+                              duration_day=duration_day)
+
+
+def mass_limits_padded(survey: Survey, model: ModelConfig):
+    """M_lim and accessibility of every survey binary (computed on a padded, jitted path)."""
+    n = survey.m_bin.shape[0]
+    n_pad = _pad(n, SURVEY_PAD)
+    padded = Survey(*(_padded(x, n_pad, 1.0) for x in survey))
+    p, g = model.planets, model.gaia
+    m_lim, acc = _limits(padded, p.period_ratio, g.snr_threshold, g.duration_day)
+    return m_lim[:n], acc[:n]
+
+
+def draw_detected(key, survey: Survey, arrays: dict, params: dict, model: ModelConfig,
+                  m_lim=None, acc=None) -> dict:
+    """Detected planets of ``survey`` under hyperparameters ``params`` (true values).
+
+    Returns ``host`` (survey row), ``mass`` [M_J], ``period`` [d], ``normal`` (orbit normal),
+    ``binary_normal``, ``phi`` [rad] and the count of undetected planets ``n_undetected``.
+    """
+    p = model.planets
+    if m_lim is None:
+        m_lim, acc = mass_limits_padded(survey, model)
+    mf = mass_function(params, fixed_population(model))
+    k_c, k_p = jax.random.split(key)
+    n_sv = _pad(len(arrays["inc_bin"]), SURVEY_PAD)
+    m_lim_p, acc_p = _padded(m_lim, n_sv, 1.0), _padded(acc, n_sv, False)
+    n_det, n_undet = _detected_counts(k_c, params["eta"], mf, m_lim_p, acc_p)
+    total = int(jnp.sum(n_det))
+    host, mass, n_p, z_b = _detected_planets(
+        k_p, n_det, mf, params["sigma_phi_deg"], p.isotropic_fraction, m_lim_p,
+        _padded(arrays["inc_bin"], n_sv), _padded(arrays["node_bin"], n_sv),
+        n_pad=_pad(total))
+    host = np.asarray(host)[:total]
+    phi = np.arccos(np.clip(np.asarray(jnp.sum(n_p * z_b, axis=-1))[:total], -1.0, 1.0))
+    return {
+        "host": host, "mass": np.asarray(mass)[:total],
+        "period": p.period_ratio * np.asarray(survey.p_bin)[host],
+        "normal": n_p[:total], "binary_normal": z_b[:total], "phi": phi,
+        "n_undetected": int(n_undet),
+    }
+
+
+@partial(jax.jit, static_argnames=("model",))
+def _measure_core(key, m_bin, distance, sigma_m, n_meas, mass, period, normal, bnormal, *,
+                  model: ModelConfig):
+    mk = model.mock
+    a1p = planet_signature_uas(m_bin, mass, period, distance)
+    s_n = snr(a1p, sigma_m, n_meas)
+    k_m, k_p, k_n, k_b = jax.random.split(key, 4)
+    frac = jnp.sqrt((mk.mass_frac_err_snr / s_n) ** 2
+                    + (2.0 / 3.0 * mk.binary_mass_frac_err) ** 2)
+    m_err = frac * mass
+    p_err = mk.period_frac_err_at_snr20 * 20.0 / s_n * period
+    sig_n = mk.incl_err_deg_at_snr20 * 20.0 / s_n
+    n_obs = sample_fisher_about(k_n, normal, kappa_from_sigma_deg(sig_n))
+    zb_obs = sample_fisher_about(k_b, bnormal, kappa_from_sigma_deg(mk.binary_incl_err_deg))
+    inc_p, node_p = normal_angles(n_obs)
+    inc_b, node_b = normal_angles(zb_obs)
+    shape = mass.shape
+    return {
+        "mass": mass + m_err * jax.random.normal(k_m, shape), "mass_err": m_err,
+        "period": period + p_err * jax.random.normal(k_p, shape), "period_err": p_err,
+        "inc_bin": jnp.rad2deg(inc_b), "inc_bin_err": jnp.full(shape, mk.binary_incl_err_deg),
+        "node_bin": jnp.rad2deg(node_b), "inc_planet": jnp.rad2deg(inc_p),
+        "inc_planet_err": sig_n, "node_planet": jnp.rad2deg(node_p), "snr": s_n,
+    }
+
+
+def measure(key, planets: dict, survey: Survey, model: ModelConfig) -> dict:
+    """Noisy measurements of detected planets (see the module docstring); arrays per planet."""
+    h = planets["host"]
+    nd = len(h)
+    n_pad = _pad(nd)
+    unit = jnp.array([0.0, 0.0, 1.0])
+
+    def host_col(x, value=1.0):
+        return _padded(np.asarray(x)[h], n_pad, value)
+
+    out = _measure_core(
+        key, host_col(survey.m_bin), host_col(survey.distance), host_col(survey.sigma_m),
+        host_col(survey.n_meas), _padded(planets["mass"], n_pad, 1.0),
+        _padded(planets["period"], n_pad, 1.0),
+        jnp.concatenate([jnp.asarray(planets["normal"]).reshape(-1, 3),
+                         jnp.tile(unit, (n_pad - nd, 1))]),
+        jnp.concatenate([jnp.asarray(planets["binary_normal"]).reshape(-1, 3),
+                         jnp.tile(unit, (n_pad - nd, 1))]),
+        model=model)
+    order = ("mass", "mass_err", "period", "period_err", "inc_bin", "inc_bin_err", "node_bin",
+             "inc_planet", "inc_planet_err", "node_planet", "snr")
+    out = {k: np.asarray(out[k])[:nd] for k in order}
+    if not model.mock.nodes_resolved:
+        out["node_planet"] = np.mod(out["node_planet"], 180.0)
+        out["node_bin"] = np.mod(out["node_bin"], 180.0)
+    out["nodes_resolved"] = np.full(nd, model.mock.nodes_resolved)
+    return out
+
+
+UNITS = {"mass": u.M_jup, "mass_err": u.M_jup, "period": u.day, "period_err": u.day,
+         "inc_bin": u.deg, "inc_bin_err": u.deg, "node_bin": u.deg, "inc_planet": u.deg,
+         "inc_planet_err": u.deg, "node_planet": u.deg}
 
 
 def draw_mock(model: ModelConfig, key, truth: dict | None = None) -> dict:
     """Draw a mock catalogue; returns ``survey`` and ``detections`` QTables and ``truth``."""
     truth = dict(fiducial_params(model) if truth is None else truth)
-    b, p, g, mk = model.binaries, model.planets, model.gaia, model.mock
-    keys = jax.random.split(key, 12)
-    n_exp_bin = b.density_pc3 * 4.0 / 3.0 * np.pi * mk.r_max_pc**3 * b.binary_fraction
-    n_bin = int(jax.random.poisson(keys[0], n_exp_bin))
-    bins = draw_binaries(keys[1], b, n_bin)
-    d = draw_distances(keys[2], mk.r_max_pc, n_bin)
-    gmag = bins["abs_g"] + distance_modulus(d)
-    sig = survey_sigma_m(gmag, bins["vi"], g)
-    cos_ib = jax.random.uniform(keys[3], (n_bin,), minval=-1.0, maxval=1.0)
-    node_b = jax.random.uniform(keys[4], (n_bin,), maxval=2.0 * np.pi)
-    survey = Survey(bins["m1"] + bins["m2"], bins["p_bin"], d, sig,
-                    jnp.full(n_bin, float(g.n_meas)))
-    m_lim, acc = survey_mass_limits(survey, period_ratio=p.period_ratio,
-                                    snr_threshold=g.snr_threshold, duration_day=g.duration_day)
-    # planets: Poisson(eta) per binary
-    counts = np.asarray(jax.random.poisson(keys[5], truth["eta"], (n_bin,)))
-    host = np.repeat(np.arange(n_bin), counts)
-    n_pl = len(host)
-    mf = MassFunction(truth["mass_slope"], p.mass_min_mj, truth["mass_max_mj"], p.mass_cap_mj,
-                      p.mass_edge_slope)
-    m_true = np.asarray(quantile(jax.random.uniform(keys[6], (n_pl,)), mf))
-    i_b = np.arccos(np.asarray(cos_ib))
-    z_b = orbit_normal(jnp.asarray(i_b[host]), jnp.asarray(np.asarray(node_b)[host]))
-    n_fisher = sample_fisher_about(keys[7], z_b, kappa_from_sigma_deg(truth["sigma_phi_deg"]))
-    iso = jax.random.uniform(keys[8], (n_pl,)) < p.isotropic_fraction
-    n_p = jnp.where(iso[:, None], sample_isotropic(keys[9], (n_pl,)), n_fisher)
-    phi_true = np.arccos(np.clip(np.asarray(jnp.sum(n_p * z_b, axis=-1)), -1.0, 1.0))
-    det = np.asarray(is_detected(m_true, np.asarray(m_lim)[host], np.asarray(acc)[host]))
-    h = host[det]
-    nd = len(h)
-    p_true = p.period_ratio * np.asarray(bins["p_bin"])[h]
-    a1p = planet_signature_uas(np.asarray(survey.m_bin)[h], m_true[det], p_true,
-                               np.asarray(d)[h])
-    s_n = np.asarray(snr(a1p, np.asarray(sig)[h], g.n_meas))
-    # measurements
-    k_m, k_p, k_n, k_b = jax.random.split(keys[10], 4)
-    frac = np.sqrt((mk.mass_frac_err_snr / s_n) ** 2 + (2.0 / 3.0 * mk.binary_mass_frac_err) ** 2)
-    m_true_d = m_true[det]
-    m_err = frac * m_true_d
-    m_obs = m_true_d + m_err * np.asarray(jax.random.normal(k_m, (nd,)))
-    p_err = mk.period_frac_err_at_snr20 * 20.0 / s_n * p_true
-    p_obs = p_true + p_err * np.asarray(jax.random.normal(k_p, (nd,)))
-    sig_n = mk.incl_err_deg_at_snr20 * 20.0 / s_n
-    n_obs = sample_fisher_about(k_n, n_p[det], kappa_from_sigma_deg(sig_n))
-    zb_obs = sample_fisher_about(k_b, z_b[det], kappa_from_sigma_deg(mk.binary_incl_err_deg))
-    inc_p, node_p = (np.rad2deg(np.asarray(x)) for x in normal_angles(n_obs))
-    inc_bo, node_bo = (np.rad2deg(np.asarray(x)) for x in normal_angles(zb_obs))
-    if not mk.nodes_resolved:
-        node_p, node_bo = np.mod(node_p, 180.0), np.mod(node_bo, 180.0)
+    p = model.planets
+    k_s, k_p, k_m = jax.random.split(key, 3)
+    arrays = draw_survey(model, k_s)
+    survey = survey_of(arrays)
+    m_lim, acc = mass_limits_padded(survey, model)
+    planets = draw_detected(k_p, survey, arrays, truth, model, m_lim, acc)
+    obs = measure(k_m, planets, survey, model)
+    n_bin, nd = len(arrays["m1"]), len(planets["host"])
     ids = np.array([f"B{i:06d}" for i in range(n_bin)])
 
     st = QTable()
     st["id"] = ids
-    st["distance"] = np.asarray(d) * u.pc
-    st["m1"] = np.asarray(bins["m1"]) * u.M_sun
-    st["m2"] = np.asarray(bins["m2"]) * u.M_sun
-    st["p_bin"] = np.asarray(bins["p_bin"]) * u.day
-    st["gmag"] = np.asarray(gmag) * u.mag
-    st["sigma_m"] = np.asarray(sig) * u.uas
-    st["n_meas"] = np.full(n_bin, g.n_meas)
-    st["inc_bin"] = np.rad2deg(i_b) * u.deg
-    st["node_bin"] = np.rad2deg(np.asarray(node_b)) * u.deg
+    st["distance"] = arrays["distance"] * u.pc
+    st["m1"] = arrays["m1"] * u.M_sun
+    st["m2"] = arrays["m2"] * u.M_sun
+    st["p_bin"] = arrays["p_bin"] * u.day
+    st["gmag"] = arrays["gmag"] * u.mag
+    st["sigma_m"] = arrays["sigma_m"] * u.uas
+    st["n_meas"] = arrays["n_meas"].astype(int)
+    st["inc_bin"] = np.rad2deg(arrays["inc_bin"]) * u.deg
+    st["node_bin"] = np.rad2deg(arrays["node_bin"]) * u.deg
     dt = QTable()
     dt["id"] = np.array([f"P{i:05d}" for i in range(nd)])
-    dt["host_id"] = ids[h]
-    dt["mass"] = m_obs * u.M_jup
-    dt["mass_err"] = m_err * u.M_jup
-    dt["period"] = p_obs * u.day
-    dt["period_err"] = p_err * u.day
-    dt["inc_bin"] = inc_bo * u.deg
-    dt["inc_bin_err"] = np.full(nd, mk.binary_incl_err_deg) * u.deg
-    dt["node_bin"] = node_bo * u.deg
-    dt["inc_planet"] = inc_p * u.deg
-    dt["inc_planet_err"] = sig_n * u.deg
-    dt["node_planet"] = node_p * u.deg
-    dt["nodes_resolved"] = np.full(nd, mk.nodes_resolved)
-    dt["snr"] = s_n
+    dt["host_id"] = ids[planets["host"]]
+    for k, v in obs.items():
+        dt[k] = v * UNITS[k] if k in UNITS else v
 
-    cs = compress(m_lim, acc, mass_grid(p.mass_min_mj, p.mass_cap_mj))
-    n_expected = float(expected_yield(cs, truth["eta"], mf)[0])
+    mf = mass_function(truth, fixed_population(model))
+    edges = mass_grid(p.mass_min_mj, p.mass_cap_mj, breaks_mj=(p.mass_turn_mj,))
+    n_expected = float(expected_yield(compress(m_lim, acc, edges), truth["eta"], mf)[0])
     truth_out = {
         "hyperparameters": {k: float(v) for k, v in truth.items()},
         "fixed": {"mass_min_mj": p.mass_min_mj, "mass_cap_mj": p.mass_cap_mj,
-                  "mass_edge_slope": p.mass_edge_slope, "period_ratio": p.period_ratio,
+                  "mass_edge_slope": p.mass_edge_slope, "mass_turn_mj": p.mass_turn_mj,
+                  "mass_turn_slope": p.mass_turn_slope, "period_ratio": p.period_ratio,
                   "isotropic_fraction": p.isotropic_fraction},
         "model": model.source,
         "n_binaries": n_bin,
-        "n_planets": n_pl,
+        "n_planets": nd + planets["n_undetected"],
         "n_detected": nd,
         "n_expected": n_expected,
         "detections": [
-            {"id": str(dt["id"][i]), "host_id": str(ids[h[i]]), "mass_mj": float(m_true_d[i]),
-             "period_day": float(p_true[i]), "phi_deg": float(np.rad2deg(phi_true[det][i])),
-             "snr": float(s_n[i])}
+            {"id": str(dt["id"][i]), "host_id": str(ids[planets["host"][i]]),
+             "mass_mj": float(planets["mass"][i]), "period_day": float(planets["period"][i]),
+             "phi_deg": float(np.rad2deg(planets["phi"][i])), "snr": float(obs["snr"][i])}
             for i in range(nd)
         ],
     }
@@ -158,4 +289,4 @@ def write_mock(mock: dict, out_dir: str | Path) -> list[Path]:
     return [out / "survey.ecsv", out / "detections.ecsv", out / "truth.json"]
 
 
-__all__ = ["draw_mock", "write_mock"]
+__all__ = ["draw_detected", "draw_mock", "draw_survey", "measure", "survey_of", "write_mock"]

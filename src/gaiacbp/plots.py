@@ -5,32 +5,39 @@
 * :func:`plot_forecast` — masses and periods of the detectable planets within 50/100/150/200 pc
   (plain and cumulative), and the input mass function.
 * :func:`plot_photocentre_track` — binary, planet-induced and total photocentre tracks.
+
+Figures are built on :class:`matplotlib.figure.Figure` (no pyplot state, no backend switch),
+written to PNG and returned as paths; a notebook shows them with ``IPython.display.Image``.
 """
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from .forecast import CUMULATIVE_RADII_PC, Forecast  # noqa: E402
-from .massfunction import cdf, log_pdf  # noqa: E402
+from .forecast import CUMULATIVE_RADII_PC, Forecast
+from .massfunction import cdf, log_pdf
 
 
-def _save(fig, path):
+def subplots(ncols=1, *, figsize=(6.4, 4.6)):
+    """A stand-alone figure and its axes (no pyplot)."""
+    fig = Figure(figsize=figsize)
+    axes = fig.subplots(1, ncols)
+    return fig, axes
+
+
+def save(fig, path):
+    """Write ``fig`` as PNG to ``path`` (folders created); returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120, bbox_inches="tight")
-    plt.close(fig)
     return path
 
 
 def plot_detection_limits(lim: dict, path, *, title="", planets=()):
     """Detection-limit curves from :func:`gaiacbp.systems.detection_limits`; ``planets`` is a
     sequence of (label, period [d], mass [M_J]) to mark."""
-    fig, ax = plt.subplots(figsize=(6.4, 4.6))
+    fig, ax = subplots(figsize=(6.4, 4.6))
     for d, m in zip(lim["distance_pc"], lim["m_lim_mj"], strict=True):
         ax.loglog(lim["p_planet_day"], m, label=f"{d:g} pc")
     ax.axvspan(lim["p_planet_day"][0], lim["p_crit_paper_day"], color="0.85",
@@ -44,7 +51,7 @@ def plot_detection_limits(lim: dict, path, *, title="", planets=()):
     ax.set_ylabel(f"detection-limit mass [M_J] (S/N thr., N_m = {lim['n_meas']})")
     ax.set_title(title)
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def forecast_histograms(fc: Forecast, sample: dict, mass_edges, period_edges):
@@ -80,7 +87,7 @@ def plot_forecast(fc: Forecast, sample: dict, out_dir) -> list[Path]:
     paths = []
     for what, edges, xlabel in (("mass", mass_edges, "planet mass [M_J]"),
                                 ("period", period_edges, "planet period [d]")):
-        fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+        fig, axes = subplots(2, figsize=(11, 4.2))
         for r in CUMULATIVE_RADII_PC:
             counts = h[r][what]
             axes[0].stairs(counts, edges, label=f"< {r:g} pc ({counts.sum():.0f})")
@@ -91,20 +98,20 @@ def plot_forecast(fc: Forecast, sample: dict, out_dir) -> list[Path]:
             ax.set_ylabel(ylab)
             ax.legend(fontsize=8)
         fig.suptitle(f"Detectable planets: {what} ({fc.model.title or fc.model.source})")
-        paths.append(_save(fig, Path(out_dir) / f"forecast_{what}.png"))
+        paths.append(save(fig, Path(out_dir) / f"forecast_{what}.png"))
     m = np.geomspace(p.mass_min_mj, p.mass_cap_mj, 400)
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig, ax = subplots(figsize=(6, 4))
     ax.loglog(m, np.exp(np.asarray(log_pdf(m, p.mass_function()))) * m)
     ax.set_xlabel("planet mass M [M_J]")
     ax.set_ylabel("dN/dlnM (normalised)")
     ax.set_title("Input planet mass function")
-    paths.append(_save(fig, Path(out_dir) / "mass_function.png"))
+    paths.append(save(fig, Path(out_dir) / "mass_function.png"))
     return paths
 
 
 def plot_photocentre_track(track: dict, path, *, sigma_m_uas=None, title=""):
     """Tracks from :func:`gaiacbp.orbits.photocentre_track`, with σ_m as an error bar."""
-    fig, ax = plt.subplots(figsize=(5.5, 5.5))
+    fig, ax = subplots(figsize=(5.5, 5.5))
     for name, style in (("binary", "-"), ("planet", "--"), ("total", "-")):
         x, y = (np.asarray(v) for v in track[name])
         ax.plot(x, y, style, lw=1.6 if name == "total" else 1.0, label=name)
@@ -116,8 +123,8 @@ def plot_photocentre_track(track: dict, path, *, sigma_m_uas=None, title=""):
     ax.set_ylabel("Δδ [µas]")
     ax.set_title(title)
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 __all__ = ["forecast_histograms", "plot_detection_limits", "plot_forecast",
-           "plot_photocentre_track"]
+           "plot_photocentre_track", "save", "subplots"]

@@ -4,8 +4,8 @@ Binaries (FGK primaries within 200 pc):
 
 * primary mass M1 on [0.6, 1.3] M☉, dN/dM ∝ M^γ. *Substitute*: the paper drew M1 from Kepler
   target-catalogue stars with Torres et al. (2010) masses, which we do not have. The default
-  γ = −2.35 is the Salpeter (1955) / Kroupa (2001, M > 0.5 M☉) slope, the mass distribution of a
-  volume-limited sample such as our shells; γ = 0 gives a uniform distribution.
+  γ = 0 (uniform) stands for that magnitude-limited sample, broad over 0.6–1.3 M☉; γ = −2.35,
+  the Salpeter (1955) / Kroupa (2001, M > 0.5 M☉) slope, describes a volume-limited sample.
 * mass ratio q = M2/M1: Halbwachs et al. (2003) for P < 10 yr, a broad component over
   q ≈ 0.2–0.7 and a "twin" peak at q > 0.8. *Parametrisation* (ours, documented in the model
   file): with probability ``twin_fraction`` q ~ U(q_twin_min, 1), otherwise q from a normal

@@ -21,8 +21,9 @@ Inside a power-law segment of slope s the survival function is S(u_g + δ) = S(u
 .. math:: \sum_{j∈g} S(u_j) = n_g S(u_g) − p(u_g) \sum_{n=1}^{K} s_g^{n−1} μ_{g,n} / n!.
 
 The series is exact up to (s h/2)^{K+1}/(K+1)! per binary for bin width h (≈1e-17 here); the
-only approximation left is in the one bin holding a free M_max, where the slope changes
-inside the bin (error ≤ p |a + b| h²/8 per binary there). One evaluation then costs O(bins),
+only approximation left is in a bin holding a free knot (M_max when it is sampled), where the
+slope changes inside the bin (error ≤ p |a + b| h²/8 per binary there); fixed knots are bin
+edges. One evaluation then costs O(bins),
 independent of the survey size. Binaries below M_min (S = 1) and above M_cap (S = 0) are
 counted, not binned. This function serves the forecast (η, Λ fixed, one survey per shell), the
 mock generator (the same step criterion per drawn planet) and the likelihood's selection term.
@@ -36,7 +37,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._jax import as_float
-from .massfunction import MassFunction, log_pdf_lnm, survival
+from .massfunction import MassFunction, local_slope, log_pdf_lnm, survival
 from .orbits import mass_limit_mj
 
 N_MOMENTS: int = 6  # K: order of the Taylor series in each bin
@@ -146,9 +147,7 @@ def detection_sum(cs: CompressedSurvey, mf: MassFunction):
     u = cs.centres
     s_g = survival(jnp.exp(u), mf)
     p_g = jnp.exp(log_pdf_lnm(jnp.exp(u), mf))
-    above = u > jnp.log(as_float(mf.m_max))
-    b = as_float(mf.edge_slope)
-    slope = jnp.where(above, -jnp.where(jnp.isinf(b), 0.0, b), as_float(mf.slope))
+    slope = local_slope(u, mf)
     n = jnp.arange(1, N_MOMENTS + 1)
     fact = jnp.cumprod(n.astype(u.dtype))
     coeff = slope[:, None] ** (n - 1) / fact  # [G, K]
