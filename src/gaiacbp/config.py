@@ -195,8 +195,12 @@ def _read_toml(path: Path, chain: tuple[Path, ...], schema: dict) -> tuple[dict,
         flat, parent_meta = _read_toml(ppath, (*chain, ppath), schema)
     else:
         parent_meta = {}
-    flat.update(_flatten(data, str(path), schema))
+    own = _flatten(data, str(path), schema)
+    flat.update(own)
+    origins = dict(parent_meta.get("origins", {}))
+    origins.update(dict.fromkeys(own, str(path)))
     meta = {k: v for k, v in parent_meta.items() if k != "priors"}
+    meta["origins"] = origins
     meta.update({k: data[k] for k in ("title", "description") if k in data})
     priors = dict(parent_meta.get("priors", {}))
     priors.update(_check_priors(data.get("priors", {}), str(path)))
@@ -362,25 +366,31 @@ class ModelConfig:
 
 
 def build(flat: dict[str, Any], where: str, meta: dict | None = None) -> ModelConfig:
-    """Validate flat ``section.key`` settings (defaults filled in) into a :class:`ModelConfig`."""
+    """Validate flat ``section.key`` settings (defaults filled in) into a :class:`ModelConfig`.
+
+    ``meta["origins"]`` may map keys to where they were set (a file, ``--set ...``); errors
+    name that place, ``where`` otherwise.
+    """
+    origins = (meta or {}).get("origins", {})
+
+    def at(key: str) -> str:
+        return origins.get(key, where)
+
     values: dict[str, dict[str, Any]] = {}
     for sec, keys in SCHEMA.items():
         values[sec] = {}
         for key, s in keys.items():
             full = f"{sec}.{key}"
-            values[sec][key] = _check(full, s, flat.get(full, s.default), where)
+            values[sec][key] = _check(full, s, flat.get(full, s.default), at(full))
     b, p, g, f = values["binaries"], values["planets"], values["gaia"], values["forecast"]
     for lo, hi, sec in (("m1_min", "m1_max", b), ("p_min_day", "p_max_day", b)):
         if not sec[hi] > sec[lo]:
-            raise ConfigError(f"{where}: binaries.{hi} = {sec[hi]}: expected > binaries.{lo}")
-    if not p["mass_cap_mj"] > p["mass_min_mj"]:
-        raise ConfigError(
-            f"{where}: planets.mass_cap_mj = {p['mass_cap_mj']}: expected > planets.mass_min_mj"
-        )
-    if not p["mass_max_mj"] > p["mass_min_mj"]:
-        raise ConfigError(
-            f"{where}: planets.mass_max_mj = {p['mass_max_mj']}: expected > planets.mass_min_mj"
-        )
+            raise ConfigError(f"{at('binaries.' + hi)}: binaries.{hi} = {sec[hi]}: expected > "
+                              f"binaries.{lo}")
+    for key in ("mass_cap_mj", "mass_max_mj"):
+        if not p[key] > p["mass_min_mj"]:
+            raise ConfigError(f"{at('planets.' + key)}: planets.{key} = {p[key]}: expected > "
+                              f"planets.mass_min_mj")
     mission = get_mission(g["mission"])
     duration = g["duration_yr"] if g["duration_yr"] is not None else mission.duration_yr
     if g["n_meas"] is not None:
@@ -414,6 +424,7 @@ def load_model(path: str | Path | None = None, overrides: list[str] | tuple[str,
     for text in overrides:
         key, value = parse_override(text, SCHEMA)
         flat[key] = value
+        meta["origins"][key] = f"--set {text}"
     return build(flat, str(p), meta)
 
 

@@ -57,10 +57,11 @@ def mass_grid(m_min_mj, m_cap_mj, *, breaks_mj=(), bin_width=BIN_WIDTH):
     """Bin edges in ln M [ln M_J] from M_min to M_cap, width ≤ ``bin_width``.
 
     M_min, M_cap and every fixed break in ``breaks_mj`` (e.g. a hard M_max) are edges exactly,
-    so that the Taylor series of each bin stays within one power-law segment.
+    so that the Taylor series of each bin stays within one power-law segment; breaks outside
+    (M_min, M_cap), and 0 ("no turnover"), are ignored.
     """
     lo, hi = math.log(m_min_mj), math.log(m_cap_mj)
-    knots = sorted({lo, hi, *(math.log(b) for b in breaks_mj if lo < math.log(b) < hi)})
+    knots = sorted({lo, hi, *(math.log(b) for b in breaks_mj if b > 0 and lo < math.log(b) < hi)})
     pieces = []
     for a, b in zip(knots[:-1], knots[1:], strict=True):
         n = max(1, math.ceil((b - a) / bin_width))

@@ -1,0 +1,167 @@
+"""Fitting a detection list: NUTS on the population model, InferenceData, summary, plots.
+
+:func:`fit_catalogue` reads and validates the survey and detections, compresses the survey,
+runs NUTS (NumPyro, chains vectorised on one device) and returns an ArviZ ``InferenceData``
+with the groups posterior, sample_stats, prior, prior_predictive, posterior_predictive and
+observed_data. :func:`summarize` gives mean, sd, 90% interval (5% and 95% quantiles), R-hat and
+bulk ESS per sampled hyperparameter, and :func:`health_warnings` the convergence guards
+(R-hat > 1.01, bulk ESS < 400, divergences).
+"""
+
+import sys
+from dataclasses import dataclass
+
+import arviz as az
+import jax
+import jax.numpy as jnp
+import numpy as np
+from numpyro.infer import MCMC, NUTS
+
+from .catalogue import read_detections, read_survey
+from .config import ModelConfig
+from .likelihood import fixed_population, population_model, prepare_data, resolve_priors
+from .likelihood import survey_arrays
+from .predictive import (
+    batched_expected_yield,
+    catalogue_statistics,
+    histogram_edges,
+    posterior_predictive,
+    sample_prior,
+)
+
+RHAT_MAX = 1.01
+ESS_MIN = 400
+
+
+def sampled_names(model: ModelConfig) -> list[str]:
+    return [k for k, v in resolve_priors(model).items() if v[0] != "fixed"]
+
+
+@dataclass
+class FitResult:
+    idata: az.InferenceData
+    names: list[str]
+    num_steps_mean: float
+    divergences: int
+    wall_s: float
+
+
+def fit_catalogue(detections_path, survey_path, model: ModelConfig, *, chains=None,
+                  warmup=None, samples=None, seed=0, progress_bar=True,
+                  predictive_draws=None) -> FitResult:
+    """Fit the population model to a detection list; see the module docstring."""
+    import time
+
+    sm = model.sampler
+    chains = chains or sm.chains
+    warmup = warmup or sm.warmup
+    samples = samples or sm.samples
+    n_pred = predictive_draws or sm.predictive_draws
+    s_cols = read_survey(survey_path, model)
+    d_cols, host = read_detections(detections_path, s_cols["id"])
+    survey = survey_arrays(s_cols)
+    data = prepare_data(survey, host, d_cols, model, where=str(detections_path))
+    fixed = fixed_population(model)
+    priors = resolve_priors(model)
+    names = sampled_names(model)
+    kernel = NUTS(population_model, dense_mass=sm.dense_mass,
+                  target_accept_prob=sm.target_accept, max_tree_depth=sm.max_tree_depth)
+    mcmc = MCMC(kernel, num_warmup=warmup, num_samples=samples, num_chains=chains,
+                chain_method="vectorized", progress_bar=progress_bar)
+    k_run, k_prior, k_pp, k_ppc = jax.random.split(jax.random.key(seed), 4)
+    t0 = time.perf_counter()
+    mcmc.run(k_run, data, fixed, priors, extra_fields=("num_steps", "diverging"))
+    wall = time.perf_counter() - t0
+    extra = mcmc.get_extra_fields(group_by_chain=True)
+    idata = az.from_numpyro(mcmc, log_likelihood=False)
+
+    # prior and prior predictive (counts) on the observed survey
+    prior = sample_prior(k_prior, model, n_pred)
+    n_exp_prior = batched_expected_yield(data.survey, prior, model)
+    prior_pred = {"n_expected": n_exp_prior,
+                  "n_detected": np.asarray(jax.random.poisson(k_pp, jnp.asarray(n_exp_prior)))}
+
+    # posterior predictive: replicated catalogues at thinned posterior draws
+    post = {k: np.asarray(v).reshape(-1) for k, v in mcmc.get_samples().items()}
+    total = len(post["eta"])
+    pick = np.linspace(0, total - 1, min(n_pred, total)).astype(int)
+    draws = {k: post[k][pick] for k in post}
+    edges = histogram_edges(model)
+    arrays = {"inc_bin": _survey_angle(s_cols, "inc_bin", k_ppc),
+              "node_bin": _survey_angle(s_cols, "node_bin", k_ppc)}
+    ppc = posterior_predictive(k_ppc, draws, survey, arrays, model, edges)
+    observed = catalogue_statistics(d_cols, edges)
+
+    def with_chain(d):
+        return {k: np.asarray(v)[None, ...] for k, v in d.items()}
+
+    centres = {f"{k}_bin": np.sqrt(e[1:] * e[:-1]) if k != "phi" else 0.5 * (e[1:] + e[:-1])
+               for k, e in edges.items()}
+    dims = {"hist_mass": ["mass_bin"], "hist_period": ["period_bin"], "hist_phi": ["phi_bin"]}
+    idata.extend(az.from_dict(
+        prior=with_chain({k: prior[k] for k in names}),
+        prior_predictive=with_chain(prior_pred),
+        posterior_predictive=with_chain(ppc),
+        observed_data=observed,
+        coords=centres, dims=dims,
+    ))
+    idata.posterior.attrs["model"] = model.source
+    idata.posterior.attrs["survey"] = str(survey_path)
+    idata.posterior.attrs["detections"] = str(detections_path)
+    return FitResult(idata, names, float(np.mean(extra["num_steps"])),
+                     int(np.sum(extra["diverging"])), wall)
+
+
+def _survey_angle(cols: dict, name: str, key) -> np.ndarray:
+    """The survey's binary orientation [rad]; isotropic draws where the survey has none."""
+    if name in cols:
+        return np.deg2rad(cols[name])
+    n = len(cols["m1"])
+    k_i, k_o = jax.random.split(key)
+    if name == "inc_bin":
+        return np.arccos(np.asarray(jax.random.uniform(k_i, (n,), minval=-1.0, maxval=1.0)))
+    return np.asarray(jax.random.uniform(k_o, (n,), maxval=2.0 * np.pi))
+
+
+def summarize(idata: az.InferenceData, names: list[str]) -> dict[str, dict[str, float]]:
+    """Per hyperparameter: mean, sd, q05, q95, r_hat, ess_bulk."""
+    out = {}
+    for name in names:
+        x = idata.posterior[name]
+        flat = np.asarray(x).reshape(-1)
+        out[name] = {
+            "mean": float(flat.mean()),
+            "sd": float(flat.std(ddof=1)),
+            "q05": float(np.quantile(flat, 0.05)),
+            "q95": float(np.quantile(flat, 0.95)),
+            "r_hat": float(az.rhat(idata, var_names=[name])[name]),
+            "ess_bulk": float(az.ess(idata, var_names=[name], method="bulk")[name]),
+        }
+    return out
+
+
+def health_warnings(summary: dict, divergences: int) -> list[str]:
+    """The convergence guards, as messages (empty when healthy)."""
+    msgs = []
+    for name, s in summary.items():
+        if not s["r_hat"] <= RHAT_MAX:
+            msgs.append(f"R-hat of {name} = {s['r_hat']:.3f} > {RHAT_MAX}: chains disagree")
+        if not s["ess_bulk"] >= ESS_MIN:
+            msgs.append(f"bulk ESS of {name} = {s['ess_bulk']:.0f} < {ESS_MIN}")
+    if divergences:
+        msgs.append(f"{divergences} divergent transitions")
+    return msgs
+
+
+def print_summary(summary: dict, result: FitResult, file=sys.stdout) -> None:
+    print(f"{'':>14} {'mean':>9} {'sd':>9} {'q05':>9} {'q95':>9} {'r_hat':>6} {'ess_bulk':>8}",
+          file=file)
+    for name, s in summary.items():
+        print(f"{name:>14} {s['mean']:9.4g} {s['sd']:9.3g} {s['q05']:9.4g} {s['q95']:9.4g} "
+              f"{s['r_hat']:6.3f} {s['ess_bulk']:8.0f}", file=file)
+    print(f"NUTS: {result.num_steps_mean:.1f} steps per iteration, {result.divergences} "
+          f"divergences, {result.wall_s:.1f} s", file=file)
+
+
+__all__ = ["ESS_MIN", "RHAT_MAX", "FitResult", "fit_catalogue", "health_warnings",
+           "print_summary", "sampled_names", "summarize"]

@@ -1,0 +1,150 @@
+r"""Prior and posterior predictive checks.
+
+* :func:`sample_prior` — hyperparameters drawn from the model file's priors.
+* :func:`paper_prior_predictive` — the forecast as a prior-predictive check: over the
+  forecast's own synthetic population (each sampled binary weighted by the number of real
+  binaries it stands for), N_exp(Λ) = η Σ_j w_j S(M_lim,j | Λ) is
+  :func:`gaiacbp.selection.expected_yield` — so at the fiducial point it *is* the forecast's
+  ``total_detected`` — and the drawn count is Poisson(N_exp). Reports the quantiles and where
+  the paper's 516 falls (mid-rank: P(N < 516) + ½ P(N = 516)).
+* :func:`catalogue_statistics` / :func:`posterior_predictive` — replicated catalogues drawn
+  with the mock generator (:mod:`gaiacbp.mock`) on the observed survey at posterior draws,
+  summarised as the detected count and histograms of measured mass, period and Φ.
+"""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .config import HYPERPARAMETERS, ModelConfig
+from .forecast import forecast_edges, run_forecast
+from .inclination import mutual_inclination_candidates
+from .likelihood import fiducial_params, fixed_population, mass_function, prior_distribution
+from .likelihood import resolve_priors
+from .selection import compress, expected_yield
+
+PAPER_TOTAL = 516.0  # Sahlmann et al. (2015), Table 1: detections within 200 pc
+
+
+def sample_prior(key, model: ModelConfig, n: int) -> dict[str, np.ndarray]:
+    """``n`` draws of every hyperparameter from its prior (fixed ones repeated)."""
+    out = {}
+    for name, k in zip(HYPERPARAMETERS, jax.random.split(key, len(HYPERPARAMETERS)),
+                       strict=True):
+        spec = resolve_priors(model)[name]
+        if spec[0] == "fixed":
+            out[name] = np.full(n, spec[1])
+        else:
+            out[name] = np.asarray(prior_distribution(spec).sample(k, (n,)))
+    return out
+
+
+def batched_expected_yield(cs, params: dict, model: ModelConfig) -> np.ndarray:
+    """N_exp for a batch of hyperparameter draws on a compressed survey."""
+    fixed = fixed_population(model)
+
+    def one(eta, slope, m_max):
+        mf = mass_function({"mass_slope": slope, "mass_max_mj": m_max}, fixed)
+        return expected_yield(cs, eta, mf)[0]
+
+    f = jax.jit(jax.vmap(one))
+    return np.asarray(f(jnp.asarray(params["eta"]), jnp.asarray(params["mass_slope"]),
+                        jnp.asarray(params["mass_max_mj"])))
+
+
+def mid_rank_quantile(samples: np.ndarray, value: float) -> float:
+    """P(X < value) + ½ P(X = value) over ``samples``."""
+    s = np.asarray(samples)
+    return float(np.mean(s < value) + 0.5 * np.mean(s == value))
+
+
+def paper_prior_predictive(model: ModelConfig, *, draws: int = 2000, seed: int = 0) -> dict:
+    """The forecast's population under the prior: expected and drawn detection counts."""
+    fc, sample = run_forecast(model, return_sample=True)
+    weights = (fc.n_bin_acc / fc.n_sample)[sample["shell"]]
+    cs = compress(jnp.asarray(sample["m_lim"]), jnp.ones(len(weights), bool),
+                  forecast_edges(model), weights=jnp.asarray(weights))
+    fid = fiducial_params(model)
+    fid_exp = float(batched_expected_yield(cs, {k: np.array([v]) for k, v in fid.items()},
+                                           model)[0])
+    k_p, k_n = jax.random.split(jax.random.key(seed))
+    prior = sample_prior(k_p, model, draws)
+    n_exp = batched_expected_yield(cs, prior, model)
+    n_drawn = np.asarray(jax.random.poisson(k_n, jnp.asarray(n_exp)))
+    qs = (0.05, 0.5, 0.95)
+    return {
+        "fiducial_expected": fid_exp,
+        "forecast_total_detected": fc.total_detected,
+        "quantiles": {f"{q:g}": float(np.quantile(n_drawn, q)) for q in qs},
+        "expected_quantiles": {f"{q:g}": float(np.quantile(n_exp, q)) for q in qs},
+        "paper_516_quantile": mid_rank_quantile(n_drawn, PAPER_TOTAL),
+        "n_expected": n_exp,
+        "n_drawn": n_drawn,
+        "prior": prior,
+    }
+
+
+def histogram_edges(model: ModelConfig) -> dict[str, np.ndarray]:
+    """Bins of the predictive summaries: mass [M_J], period [d], Φ [deg]."""
+    p, b, g = model.planets, model.binaries, model.gaia
+    return {
+        "mass": np.geomspace(p.mass_min_mj, p.mass_cap_mj, 25),
+        "period": np.geomspace(p.period_ratio * b.p_min_day, g.duration_day * 1.05, 25),
+        "phi": np.linspace(0.0, 90.0, 31),
+    }
+
+
+def phi_candidates_deg(cols: dict) -> tuple[np.ndarray, np.ndarray]:
+    """The two Φ candidates [deg] of detections given as angles (or Φ twice)."""
+    if "phi" in cols:
+        return np.asarray(cols["phi"]), np.asarray(cols["phi"])
+    rad = [np.deg2rad(np.asarray(cols[k], dtype=float))
+           for k in ("inc_bin", "node_bin", "inc_planet", "node_planet")]
+    c1, c2 = mutual_inclination_candidates(*rad)
+    c1, c2 = np.rad2deg(np.asarray(c1)), np.rad2deg(np.asarray(c2))
+    resolved = np.asarray(cols.get("nodes_resolved", np.zeros(len(c1), bool)), dtype=bool)
+    return c1, np.where(resolved, c1, c2)
+
+
+def catalogue_statistics(cols: dict, edges: dict) -> dict[str, np.ndarray]:
+    """Count and histograms (mass, period, Φ with ½ weight per candidate) of a catalogue."""
+    c1, c2 = phi_candidates_deg(cols)
+    phi = np.concatenate([c1, c2])
+    return {
+        "n_detected": np.asarray(len(cols["mass"])),
+        "hist_mass": np.histogram(cols["mass"], edges["mass"])[0].astype(float),
+        "hist_period": np.histogram(cols["period"], edges["period"])[0].astype(float),
+        "hist_phi": 0.5 * np.histogram(phi, edges["phi"])[0],
+    }
+
+
+def posterior_predictive(key, draws: dict, survey, arrays: dict, model: ModelConfig,
+                         edges: dict, *, progress=None) -> dict[str, np.ndarray]:
+    """Replicated-catalogue statistics at each posterior draw (arrays with a leading draw axis)."""
+    from .mock import draw_detected, mass_limits_padded, measure
+
+    m_lim, acc = mass_limits_padded(survey, model)
+    n = len(draws["eta"])
+    stats = []
+    for i, k in enumerate(jax.random.split(key, n)):
+        params = {name: float(draws[name][i]) for name in HYPERPARAMETERS}
+        k_d, k_m = jax.random.split(k)
+        planets = draw_detected(k_d, survey, arrays, params, model, m_lim, acc)
+        obs = measure(k_m, planets, survey, model)
+        stats.append(catalogue_statistics(obs, edges))
+        if progress is not None:
+            progress(i + 1, n)
+    return {k: np.stack([s[k] for s in stats]) for k in stats[0]}
+
+
+__all__ = [
+    "PAPER_TOTAL",
+    "batched_expected_yield",
+    "catalogue_statistics",
+    "histogram_edges",
+    "mid_rank_quantile",
+    "paper_prior_predictive",
+    "phi_candidates_deg",
+    "posterior_predictive",
+    "sample_prior",
+]
