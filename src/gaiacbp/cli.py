@@ -167,8 +167,8 @@ def cmd_binary(args) -> int:
 # --- limits --------------------------------------------------------------------------------
 
 def cmd_limits(args) -> int:
-    from astropy.table import QTable
     import astropy.units as u
+    from astropy.table import QTable
 
     from .io import write_table
     from .systems import detection_limits

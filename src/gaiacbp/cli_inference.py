@@ -1,5 +1,140 @@
 """``gaiacbp mock``, ``fit`` and ``prior-predictive`` (registered by :mod:`gaiacbp.cli`)."""
 
+import sys
+from pathlib import Path
+
+
+def _common_model(p) -> None:
+    p.add_argument("--model", help="model file (default: models/inference/default.toml)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a setting")
+
+
+def _load(args):
+    from .config import load_model, models_dir
+
+    path = args.model or (models_dir() / "inference" / "default.toml")
+    return load_model(path, args.set or [])
+
+
+def cmd_mock(args) -> int:
+    import jax
+
+    from .cli import _dump
+    from .mock import draw_mock, write_mock
+
+    model = _load(args)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        from .io import InputError
+
+        raise InputError(f"{out}: exists and is not a folder")
+    mock = draw_mock(model, jax.random.key(args.seed))
+    paths = write_mock(mock, out)
+    t = mock["truth"]
+    summary = {"n_binaries": t["n_binaries"], "n_planets": t["n_planets"],
+               "n_detected": t["n_detected"], "n_expected": t["n_expected"],
+               "hyperparameters": t["hyperparameters"], "files": [str(p) for p in paths]}
+    if args.json:
+        _dump(summary)
+    else:
+        print(f"mock ({model.source}, seed {args.seed}): {t['n_binaries']} binaries, "
+              f"{t['n_planets']} planets, {t['n_detected']} detected "
+              f"(expected {t['n_expected']:.1f})")
+        for p in paths:
+            print(f"  wrote {p}")
+    return 0
+
+
+def request_cpu_devices(n: int) -> None:
+    """Ask XLA for ``n`` CPU devices (parallel chains); effective only before JAX starts."""
+    import os
+
+    flag = f"--xla_force_host_platform_device_count={n}"
+    if "xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", ""):
+        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + flag).strip()
+
+
+def cmd_fit(args) -> int:
+    request_cpu_devices(args.chains)
+    from .cli import _check_out, _dump
+    from .fit import fit_catalogue, health_warnings, print_summary, summarize
+    from .plots import plot_corner, plot_posterior_predictive
+
+    _check_out(args.out, (".nc",))
+    model = _load(args)
+    res = fit_catalogue(args.detections, args.survey, model, chains=args.chains,
+                        warmup=args.warmup, samples=args.samples, seed=args.seed,
+                        progress_bar=not args.json)
+    summary = summarize(res.idata, res.names)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    res.idata.to_netcdf(str(out))
+    stem = out.with_suffix("")
+    plot_corner({k: res.idata.posterior[k].values for k in res.names}, res.names,
+                f"{stem}_corner.png")
+    plot_posterior_predictive(res.idata, f"{stem}_ppc.png")
+    for msg in health_warnings(summary, res.divergences):
+        print(f"WARNING: {msg}", file=sys.stderr)
+    if args.json:
+        _dump(summary)
+    else:
+        print_summary(summary, res)
+        print(f"wrote {out}, {stem}_corner.png, {stem}_ppc.png")
+    return 0
+
+
+def cmd_prior_predictive(args) -> int:
+    from .cli import _check_out, _dump
+    from .plots import plot_count_predictive
+    from .predictive import PAPER_TOTAL, paper_prior_predictive
+
+    _check_out(args.out, (".png",))
+    model = _load(args)
+    r = paper_prior_predictive(model, draws=args.draws, seed=args.seed)
+    if args.out:
+        plot_count_predictive(r["n_expected"], r["n_drawn"], args.out,
+                              marks=[("paper 516", PAPER_TOTAL),
+                                     ("fiducial", r["fiducial_expected"])],
+                              title="Prior predictive: detections within 200 pc")
+    if args.json:
+        _dump({k: r[k] for k in ("fiducial_expected", "quantiles", "paper_516_quantile")})
+        return 0
+    q, qe = r["quantiles"], r["expected_quantiles"]
+    print(f"prior predictive ({model.source}, {args.draws} draws)")
+    print(f"  expected N at the fiducial point: {r['fiducial_expected']:.2f} "
+          f"(forecast total_detected {r['forecast_total_detected']:.2f})")
+    print(f"  expected N: 5% {qe['0.05']:.3g}, median {qe['0.5']:.3g}, 95% {qe['0.95']:.3g}")
+    print(f"  drawn N:    5% {q['0.05']:.3g}, median {q['0.5']:.3g}, 95% {q['0.95']:.3g}")
+    print(f"  the paper's 516 lies at quantile {r['paper_516_quantile']:.3f}")
+    return 0
+
 
 def add_commands(sub) -> None:
-    """Register the inference commands (none yet)."""
+    from .cli import _positive_int
+
+    m = sub.add_parser("mock", help="write a mock Gaia catalogue (survey, detections, truth)")
+    _common_model(m)
+    m.add_argument("--seed", type=int, default=0)
+    m.add_argument("--out", required=True, help="output folder")
+    m.add_argument("--json", action="store_true")
+    m.set_defaults(func=cmd_mock)
+
+    f = sub.add_parser("fit", help="posterior of the population hyperparameters (NUTS)")
+    f.add_argument("detections", help="detections table (ECSV/FITS)")
+    f.add_argument("--survey", required=True, help="survey table (ECSV/FITS)")
+    _common_model(f)
+    f.add_argument("--chains", type=_positive_int, default=4)
+    f.add_argument("--warmup", type=_positive_int, default=1000)
+    f.add_argument("--samples", type=_positive_int, default=1000)
+    f.add_argument("--seed", type=int, default=0)
+    f.add_argument("--out", required=True, help="posterior InferenceData (.nc)")
+    f.add_argument("--json", action="store_true")
+    f.set_defaults(func=cmd_fit)
+
+    pp = sub.add_parser("prior-predictive", help="the forecast as a prior-predictive check")
+    _common_model(pp)
+    pp.add_argument("--draws", type=_positive_int, default=2000)
+    pp.add_argument("--seed", type=int, default=0)
+    pp.add_argument("--out", help="histogram PNG")
+    pp.add_argument("--json", action="store_true")
+    pp.set_defaults(func=cmd_prior_predictive)

@@ -19,8 +19,13 @@ from numpyro.infer import MCMC, NUTS
 
 from .catalogue import read_detections, read_survey
 from .config import ModelConfig
-from .likelihood import fixed_population, population_model, prepare_data, resolve_priors
-from .likelihood import survey_arrays
+from .likelihood import (
+    fixed_population,
+    population_model,
+    prepare_data,
+    resolve_priors,
+    survey_arrays,
+)
 from .predictive import (
     batched_expected_yield,
     catalogue_statistics,
@@ -64,13 +69,10 @@ def fit_catalogue(detections_path, survey_path, model: ModelConfig, *, chains=No
     fixed = fixed_population(model)
     priors = resolve_priors(model)
     names = sampled_names(model)
-    kernel = NUTS(population_model, dense_mass=sm.dense_mass,
-                  target_accept_prob=sm.target_accept, max_tree_depth=sm.max_tree_depth)
-    mcmc = MCMC(kernel, num_warmup=warmup, num_samples=samples, num_chains=chains,
-                chain_method="vectorized", progress_bar=progress_bar)
     k_run, k_prior, k_pp, k_ppc = jax.random.split(jax.random.key(seed), 4)
     t0 = time.perf_counter()
-    mcmc.run(k_run, data, fixed, priors, extra_fields=("num_steps", "diverging"))
+    mcmc = run_nuts(k_run, (data, fixed, priors), chains=chains, warmup=warmup,
+                    samples=samples, sampler=sm, progress_bar=progress_bar)
     wall = time.perf_counter() - t0
     extra = mcmc.get_extra_fields(group_by_chain=True)
     idata = az.from_numpyro(mcmc, log_likelihood=False)
@@ -104,12 +106,34 @@ def fit_catalogue(detections_path, survey_path, model: ModelConfig, *, chains=No
         posterior_predictive=with_chain(ppc),
         observed_data=observed,
         coords=centres, dims=dims,
-    ))
+    ), join="right")  # replaces from_numpyro's observed_data (the likelihood factor)
     idata.posterior.attrs["model"] = model.source
     idata.posterior.attrs["survey"] = str(survey_path)
     idata.posterior.attrs["detections"] = str(detections_path)
     return FitResult(idata, names, float(np.mean(extra["num_steps"])),
                      int(np.sum(extra["diverging"])), wall)
+
+
+def run_nuts(key, model_args, *, chains, warmup, samples, sampler, progress_bar=True):
+    """NUTS on :func:`gaiacbp.likelihood.population_model`.
+
+    Chains run in parallel when JAX has a device per chain (the CLI asks for
+    ``--xla_force_host_platform_device_count`` CPU devices before JAX starts), with NumPyro's
+    progress bar; otherwise they are vectorised on one device, without a per-iteration
+    progress bar (which would slow a vectorised run several-fold).
+    """
+    parallel = jax.local_device_count() >= chains
+    kernel = NUTS(population_model, dense_mass=sampler.dense_mass,
+                  target_accept_prob=sampler.target_accept,
+                  max_tree_depth=sampler.max_tree_depth)
+    mcmc = MCMC(kernel, num_warmup=warmup, num_samples=samples, num_chains=chains,
+                chain_method="parallel" if parallel else "vectorized",
+                progress_bar=progress_bar and parallel)
+    if progress_bar and not parallel:
+        print(f"running {chains} vectorised chains x {warmup + samples} iterations ...",
+              file=sys.stderr)
+    mcmc.run(key, *model_args, extra_fields=("num_steps", "diverging"))
+    return mcmc
 
 
 def _survey_angle(cols: dict, name: str, key) -> np.ndarray:

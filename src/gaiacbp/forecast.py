@@ -1,4 +1,4 @@
-r"""The paper's yield forecast: detections per 5-pc shell out to 200 pc (Sahlmann et al. 2015, Sect. 3).
+r"""The paper's yield forecast: detections per 5-pc shell to 200 pc (Sahlmann et al. 2015, §3).
 
 For shell s (radii r_in, r_out):
 

@@ -11,8 +11,8 @@ Measurement: the measured normal n_o scatters about n with a Fisher error of con
 §9.3.2), so the density of the measured mutual inclination Φ_o, with the planet's true
 orientation integrated out, is exact — no quadrature:
 
-.. math:: p(Φ_o | σ_Φ) = 2π \sin Φ_o \left[(1 − f_{iso}) \frac{C(κ) C(κ_o)}{C(R)} + \frac{f_{iso}}{4π}\right],
-          \quad R = \sqrt{κ^2 + κ_o^2 + 2 κ κ_o \cos Φ_o}.
+.. math:: p(Φ_o | σ_Φ) = 2π \sin Φ_o \left[(1 − f_{iso}) \frac{C(κ) C(κ_o)}{C(R)}
+          + \frac{f_{iso}}{4π}\right],\quad R = \sqrt{κ^2 + κ_o^2 + 2 κ κ_o \cos Φ_o}.
 
 Astrometry alone leaves each orbit's node ambiguous by 180°, so a measurement gives two
 candidates cos Φ_± = cos i_b cos i_p ± sin i_b sin i_p cos(Ω_b − Ω_p), and the measurement

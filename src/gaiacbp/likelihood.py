@@ -14,8 +14,8 @@ Loredo 2004):
   once (:func:`gaiacbp.selection.compress`) — the very function that computes the forecast — so
   an evaluation costs O(mass bins), not O(survey).
 * The mass integral (the detection step 1[M ≥ M_lim] times the measurement density) is a
-  Gauss–Legendre rule in ln M on the window [max(M_lim, M_min, M^obs − 8σ), min(M_cap,
-  M^obs + 8σ)], split at M_max where the mass function has its kink.
+  Gauss–Legendre rule in ln M on the window [max(M_lim, M_min, M^obs − 6σ), min(M_cap,
+  M^obs + 6σ)], split at M_turn and M_max where the mass function has kinks.
 * The mutual-inclination term is closed form (:mod:`gaiacbp.inclination`): a Fisher measurement
   error convolved with the Fisher population; with unresolved nodes it is the mean over the two
   candidate Φ. Φ does not enter the detection criterion, so it needs no selection term.
@@ -40,11 +40,17 @@ from .config import HYPERPARAMETERS, ModelConfig
 from .inclination import log_measured_phi_density
 from .io import InputError
 from .massfunction import MassFunction, log_pdf_lnm
-from .selection import CompressedSurvey, Survey, compress, expected_yield, mass_grid
-from .selection import survey_mass_limits
+from .selection import (
+    CompressedSurvey,
+    Survey,
+    compress,
+    expected_yield,
+    mass_grid,
+    survey_mass_limits,
+)
 
-N_GL: int = 48  # Gauss–Legendre nodes per side of the mass kink
-WINDOW_SIGMA: float = 8.0  # measurement window half-width in σ_M
+N_GL: int = 24  # Gauss–Legendre nodes per piece (the mass window is split at the kinks)
+WINDOW_SIGMA: float = 6.0  # measurement window half-width in σ_M (tail beyond: 2e-9)
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(N_GL)
 
 
@@ -105,17 +111,21 @@ def _gl_logsumexp(log_f, a, b):
 
 
 def log_mass_term(det: Detections, mf: MassFunction):
-    """ln ∫ p(M|Λ) 1[M ≥ M_lim] N(M^obs | M, σ) dM per detection."""
-    split = jnp.clip(jnp.log(as_float(mf.m_max)), det.ln_lo, det.ln_hi)
+    """ln ∫ p(M|Λ) 1[M ≥ M_lim] N(M^obs | M, σ) dM per detection.
+
+    The window is split at the mass function's kinks M_turn and M_max, so that each piece has
+    a smooth integrand and Gauss–Legendre converges geometrically.
+    """
+    k1 = jnp.clip(jnp.log(jnp.maximum(as_float(mf.turn_mj), 1e-300)), det.ln_lo, det.ln_hi)
+    k2 = jnp.clip(jnp.log(as_float(mf.m_max)), k1, det.ln_hi)
 
     def log_f(u):
         m = jnp.exp(u)
         return (log_pdf_lnm(m, mf)
                 + _log_gauss(det.m_obs[..., None], m, det.m_err[..., None]))
 
-    left = _gl_logsumexp(log_f, det.ln_lo, split)
-    right = _gl_logsumexp(log_f, split, det.ln_hi)
-    return jnp.logaddexp(left, right)
+    pieces = [_gl_logsumexp(log_f, a, b) for a, b in ((det.ln_lo, k1), (k1, k2), (k2, det.ln_hi))]
+    return jax.nn.logsumexp(jnp.stack(pieces), axis=0)
 
 
 def log_phi_term(det: Detections, sigma_phi_deg, isotropic_fraction):
@@ -199,8 +209,9 @@ def prepare_data(survey: Survey, host_index: np.ndarray, det_cols: dict, model: 
     acc_np = np.asarray(acc)
     if not acc_np.any():
         raise InputError(
-            f"survey has no accessible binary: none has P_bin <= {g.duration_day / p.period_ratio:.1f}"
-            f" d (planet period {p.period_ratio:g} x P_bin within the {g.duration_yr:g}-yr mission)"
+            f"survey has no accessible binary: none has P_bin <= "
+            f"{g.duration_day / p.period_ratio:.1f} d (planet period {p.period_ratio:g} x P_bin "
+            f"within the {g.duration_yr:g}-yr mission)"
         )
     edges = mass_grid(p.mass_min_mj, p.mass_cap_mj, breaks_mj=(p.mass_turn_mj,))
     cs = compress(m_lim, acc, edges)

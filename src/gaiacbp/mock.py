@@ -59,8 +59,9 @@ def _pad(n: int, unit: int = PAD) -> int:
 
 
 def _padded(x, n_pad, value=0.0):
-    x = jnp.asarray(x)
-    return jnp.pad(x, [(0, n_pad - x.shape[0])] + [(0, 0)] * (x.ndim - 1), constant_values=value)
+    """``x`` padded along its first axis to ``n_pad`` (on the host: no per-shape compiles)."""
+    x = np.asarray(x)
+    return np.pad(x, [(0, n_pad - x.shape[0])] + [(0, 0)] * (x.ndim - 1), constant_values=value)
 
 
 @partial(jax.jit, static_argnames=("model", "n"))
@@ -129,10 +130,10 @@ def mass_limits_padded(survey: Survey, model: ModelConfig):
     """M_lim and accessibility of every survey binary (computed on a padded, jitted path)."""
     n = survey.m_bin.shape[0]
     n_pad = _pad(n, SURVEY_PAD)
-    padded = Survey(*(_padded(x, n_pad, 1.0) for x in survey))
+    padded = Survey(*(jnp.asarray(_padded(x, n_pad, 1.0)) for x in survey))
     p, g = model.planets, model.gaia
     m_lim, acc = _limits(padded, p.period_ratio, g.snr_threshold, g.duration_day)
-    return m_lim[:n], acc[:n]
+    return np.asarray(m_lim)[:n], np.asarray(acc)[:n]
 
 
 def draw_detected(key, survey: Survey, arrays: dict, params: dict, model: ModelConfig,
@@ -156,11 +157,12 @@ def draw_detected(key, survey: Survey, arrays: dict, params: dict, model: ModelC
         _padded(arrays["inc_bin"], n_sv), _padded(arrays["node_bin"], n_sv),
         n_pad=_pad(total))
     host = np.asarray(host)[:total]
-    phi = np.arccos(np.clip(np.asarray(jnp.sum(n_p * z_b, axis=-1))[:total], -1.0, 1.0))
+    n_p, z_b = np.asarray(n_p)[:total], np.asarray(z_b)[:total]
+    phi = np.arccos(np.clip(np.sum(n_p * z_b, axis=-1), -1.0, 1.0))
     return {
         "host": host, "mass": np.asarray(mass)[:total],
         "period": p.period_ratio * np.asarray(survey.p_bin)[host],
-        "normal": n_p[:total], "binary_normal": z_b[:total], "phi": phi,
+        "normal": n_p, "binary_normal": z_b, "phi": phi,
         "n_undetected": int(n_undet),
     }
 
@@ -196,7 +198,7 @@ def measure(key, planets: dict, survey: Survey, model: ModelConfig) -> dict:
     h = planets["host"]
     nd = len(h)
     n_pad = _pad(nd)
-    unit = jnp.array([0.0, 0.0, 1.0])
+    unit = np.array([0.0, 0.0, 1.0])
 
     def host_col(x, value=1.0):
         return _padded(np.asarray(x)[h], n_pad, value)
@@ -205,10 +207,10 @@ def measure(key, planets: dict, survey: Survey, model: ModelConfig) -> dict:
         key, host_col(survey.m_bin), host_col(survey.distance), host_col(survey.sigma_m),
         host_col(survey.n_meas), _padded(planets["mass"], n_pad, 1.0),
         _padded(planets["period"], n_pad, 1.0),
-        jnp.concatenate([jnp.asarray(planets["normal"]).reshape(-1, 3),
-                         jnp.tile(unit, (n_pad - nd, 1))]),
-        jnp.concatenate([jnp.asarray(planets["binary_normal"]).reshape(-1, 3),
-                         jnp.tile(unit, (n_pad - nd, 1))]),
+        np.concatenate([np.asarray(planets["normal"]).reshape(-1, 3),
+                        np.tile(unit, (n_pad - nd, 1))]),
+        np.concatenate([np.asarray(planets["binary_normal"]).reshape(-1, 3),
+                        np.tile(unit, (n_pad - nd, 1))]),
         model=model)
     order = ("mass", "mass_err", "period", "period_err", "inc_bin", "inc_bin_err", "node_bin",
              "inc_planet", "inc_planet_err", "node_planet", "snr")
@@ -223,6 +225,11 @@ def measure(key, planets: dict, survey: Survey, model: ModelConfig) -> dict:
 UNITS = {"mass": u.M_jup, "mass_err": u.M_jup, "period": u.day, "period_err": u.day,
          "inc_bin": u.deg, "inc_bin_err": u.deg, "node_bin": u.deg, "inc_planet": u.deg,
          "inc_planet_err": u.deg, "node_planet": u.deg}
+
+
+@jax.jit
+def _n_expected(m_lim, acc, edges, eta, mf):
+    return expected_yield(compress(m_lim, acc, edges), eta, mf)[0]
 
 
 def draw_mock(model: ModelConfig, key, truth: dict | None = None) -> dict:
@@ -257,7 +264,9 @@ def draw_mock(model: ModelConfig, key, truth: dict | None = None) -> dict:
 
     mf = mass_function(truth, fixed_population(model))
     edges = mass_grid(p.mass_min_mj, p.mass_cap_mj, breaks_mj=(p.mass_turn_mj,))
-    n_expected = float(expected_yield(compress(m_lim, acc, edges), truth["eta"], mf)[0])
+    n_sv = _pad(n_bin, SURVEY_PAD)
+    n_expected = float(_n_expected(_padded(m_lim, n_sv, 1.0), _padded(acc, n_sv, False), edges,
+                                   truth["eta"], mf))
     truth_out = {
         "hyperparameters": {k: float(v) for k, v in truth.items()},
         "fixed": {"mass_min_mj": p.mass_min_mj, "mass_cap_mj": p.mass_cap_mj,

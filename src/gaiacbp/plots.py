@@ -5,6 +5,8 @@
 * :func:`plot_forecast` — masses and periods of the detectable planets within 50/100/150/200 pc
   (plain and cumulative), and the input mass function.
 * :func:`plot_photocentre_track` — binary, planet-induced and total photocentre tracks.
+* :func:`plot_corner`, :func:`plot_posterior_predictive`, :func:`plot_count_predictive` — the
+  posterior of the hyperparameters and the predictive checks of a fit.
 
 Figures are built on :class:`matplotlib.figure.Figure` (no pyplot state, no backend switch),
 written to PNG and returned as paths; a notebook shows them with ``IPython.display.Image``.
@@ -126,5 +128,85 @@ def plot_photocentre_track(track: dict, path, *, sigma_m_uas=None, title=""):
     return save(fig, path)
 
 
+def plot_corner(samples: dict, names: list[str], path, *, truth: dict | None = None):
+    """Corner plot: 1-d histograms on the diagonal, 2-d histograms below; truth as lines."""
+    k = len(names)
+    fig = Figure(figsize=(2.3 * k, 2.3 * k))
+    axes = np.atleast_2d(fig.subplots(k, k, squeeze=False))
+    for i, yi in enumerate(names):
+        for j, xj in enumerate(names):
+            ax = axes[i, j]
+            if j > i:
+                ax.set_visible(False)
+                continue
+            x = np.asarray(samples[xj]).reshape(-1)
+            if i == j:
+                ax.hist(x, bins=40, histtype="step", color="k")
+                ax.set_yticks([])
+                for q in np.quantile(x, [0.05, 0.5, 0.95]):
+                    ax.axvline(q, color="0.5", ls="--", lw=0.8)
+            else:
+                y = np.asarray(samples[yi]).reshape(-1)
+                ax.hist2d(x, y, bins=40, cmap="Greys")
+                if truth and yi in truth:
+                    ax.axhline(truth[yi], color="tab:red", lw=1)
+            if truth and xj in truth:
+                ax.axvline(truth[xj], color="tab:red", lw=1)
+            if i == k - 1:
+                ax.set_xlabel(xj)
+            if j == 0 and i > 0:
+                ax.set_ylabel(yi)
+    return save(fig, path)
+
+
+def plot_posterior_predictive(idata, path):
+    """Replicated-catalogue histograms (median and 90% band) against the observed ones."""
+    pp, obs = idata.posterior_predictive, idata.observed_data
+    fig, axes = subplots(4, figsize=(17, 3.8))
+    for ax, name, xlabel, log in zip(
+        axes[:3], ("mass", "period", "phi"),
+        ("measured mass [M_J]", "period [d]", "Φ candidates [deg]"), (True, True, False),
+        strict=True,
+    ):
+        x = np.asarray(pp[f"{name}_bin"])
+        reps = np.asarray(pp[f"hist_{name}"]).reshape(-1, len(x))
+        lo, med, hi = np.quantile(reps, [0.05, 0.5, 0.95], axis=0)
+        ax.fill_between(x, lo, hi, step="mid", alpha=0.3, label="replicated 90%")
+        ax.step(x, med, where="mid", color="tab:blue", label="replicated median")
+        ax.step(x, np.asarray(obs[f"hist_{name}"]), where="mid", color="k", label="observed")
+        if log:
+            ax.set_xscale("log")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("detections per bin")
+    axes[0].legend(fontsize=8)
+    n_rep = np.asarray(pp["n_detected"]).reshape(-1)
+    axes[3].hist(n_rep, bins=30, histtype="step", color="tab:blue", label="replicated")
+    axes[3].axvline(float(np.asarray(obs["n_detected"]).reshape(-1)[0]), color="k",
+                    label="observed")
+    axes[3].set_xlabel("number of detections")
+    axes[3].legend(fontsize=8)
+    return save(fig, path)
+
+
+def plot_count_predictive(n_expected, n_drawn, path, *, marks=(), title=""):
+    """Histogram of expected and drawn detection counts (log axis), with marked values."""
+    fig, ax = subplots(figsize=(6.4, 4.2))
+    pos = np.asarray(n_drawn, dtype=float)
+    top = max(float(np.max(pos)), 1.0)
+    bins = np.concatenate([[0.0], np.geomspace(0.5, top * 1.2 + 1, 40)])
+    ax.hist(np.asarray(n_expected), bins=bins, histtype="step", label="expected N_exp")
+    ax.hist(pos, bins=bins, histtype="step", label="drawn N")
+    for label, v in marks:
+        ax.axvline(v, color="k", ls="--", lw=1)
+        ax.annotate(label, (v, ax.get_ylim()[1] * 0.9), rotation=90, ha="right", fontsize=8)
+    ax.set_xscale("symlog", linthresh=1.0)
+    ax.set_xlabel("detections within the survey")
+    ax.set_ylabel("prior draws")
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    return save(fig, path)
+
+
 __all__ = ["forecast_histograms", "plot_detection_limits", "plot_forecast",
-           "plot_photocentre_track", "save", "subplots"]
+           "plot_corner", "plot_count_predictive", "plot_photocentre_track",
+           "plot_posterior_predictive", "save", "subplots"]

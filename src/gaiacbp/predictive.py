@@ -19,8 +19,13 @@ import numpy as np
 from .config import HYPERPARAMETERS, ModelConfig
 from .forecast import forecast_edges, run_forecast
 from .inclination import mutual_inclination_candidates
-from .likelihood import fiducial_params, fixed_population, mass_function, prior_distribution
-from .likelihood import resolve_priors
+from .likelihood import (
+    fiducial_params,
+    fixed_population,
+    mass_function,
+    prior_distribution,
+    resolve_priors,
+)
 from .selection import compress, expected_yield
 
 PAPER_TOTAL = 516.0  # Sahlmann et al. (2015), Table 1: detections within 200 pc
