@@ -5,7 +5,8 @@
 model's precision model; an optional ``vi`` column gives the colour term); optionally
 ``inc_bin``, ``node_bin`` [deg].
 
-**Detections** (one row per detected planet): ``host_id``, ``mass``, ``mass_err`` [M_J],
+**Detections** (one row per detected planet): ``host_id``, ``mass``, ``mass_err`` [M_J]
+(optionally ``mass_frac_err_sys``: the fraction of the mass that is a mass-proportional error),
 ``period``, ``period_err`` [d] and either ``phi``, ``phi_err`` [deg] (mutual inclination) or
 the orbit angles ``inc_bin``, ``inc_bin_err``, ``node_bin``, ``inc_planet``, ``inc_planet_err``,
 ``node_planet`` [deg] with ``nodes_resolved`` (bool; false: each node is known modulo 180°).
@@ -41,6 +42,7 @@ DETECTION_COLUMNS = [
     Column("host_id", text=True),
     Column("mass", "jupiterMass", positive=True),
     Column("mass_err", "jupiterMass", positive=True),
+    Column("mass_frac_err_sys", None, required=False, nonneg=True),
     Column("period", "day", positive=True),
     Column("period_err", "day", nonneg=True),
 ]
@@ -58,9 +60,12 @@ def _as_ids(values) -> np.ndarray:
 
 
 def read_survey(path: str | Path, model: ModelConfig) -> dict[str, np.ndarray]:
-    """Validated survey columns (σ_m resolved from G where needed)."""
-    where = str(path)
-    table = read_table(path)
+    """Validated survey columns of a file (σ_m resolved from G where needed)."""
+    return survey_columns(read_table(path), model, str(path))
+
+
+def survey_columns(table, model: ModelConfig, where: str = "survey") -> dict[str, np.ndarray]:
+    """Validated survey columns of an astropy table."""
     if len(table) == 0:
         raise InputError(f"{where}: the survey has no rows")
     cols = columns_from_table(table, SURVEY_COLUMNS, where)
@@ -75,9 +80,13 @@ def read_survey(path: str | Path, model: ModelConfig) -> dict[str, np.ndarray]:
 
 def read_detections(path: str | Path, survey_ids: np.ndarray
                     ) -> tuple[dict[str, np.ndarray], np.ndarray]:
-    """Validated detection columns and the survey row of each detection's host."""
-    where = str(path)
-    table = read_table(path)
+    """Validated detection columns of a file and the survey row of each detection's host."""
+    return detection_columns(read_table(path), survey_ids, str(path))
+
+
+def detection_columns(table, survey_ids: np.ndarray, where: str = "detections"
+                      ) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """Validated detection columns of an astropy table and each host's survey row."""
     angles = "phi" not in table.colnames
     spec = DETECTION_COLUMNS + (ANGLE_COLUMNS if angles else PHI_COLUMNS)
     if len(table) == 0:
@@ -100,4 +109,5 @@ def read_detections(path: str | Path, survey_ids: np.ndarray
     return cols, host
 
 
-__all__ = ["DETECTION_COLUMNS", "SURVEY_COLUMNS", "read_detections", "read_survey"]
+__all__ = ["DETECTION_COLUMNS", "SURVEY_COLUMNS", "detection_columns", "read_detections",
+           "read_survey", "survey_columns"]

@@ -87,6 +87,8 @@ def columns_from_table(table: Table, spec: list[Column], where: str, *, unitless
             out[col.name] = vals
             continue
         unit = getattr(c, "unit", None)
+        if isinstance(c, u.Quantity):  # a QTable column: its numbers in its own unit
+            c = c.value
         try:
             data = np.ma.filled(np.ma.asarray(c, dtype=float), np.nan)
         except (TypeError, ValueError):

@@ -7,7 +7,7 @@ Loredo 2004):
 
 .. math::
     \ln L(Λ) = −N_{exp}(Λ) + \sum_i \left[\ln η + \ln \int_{M_{lim,h(i)}}^{M_{cap}} p(M|Λ)\,
-               N(M_i^{obs} | M, σ_{M,i})\, dM + \ln p(Φ_i^{obs} | σ_Φ)\right],
+               N(M_i^{obs} | M, σ_{M,i}(M))\, dM + \ln p(Φ_i^{obs} | σ_Φ)\right],
     \qquad N_{exp}(Λ) = η \sum_j S(M_{lim,j} | Λ).
 
 * The selection term N_exp is :func:`gaiacbp.selection.expected_yield` on the survey compressed
@@ -19,6 +19,9 @@ Loredo 2004):
 * The mutual-inclination term is closed form (:mod:`gaiacbp.inclination`): a Fisher measurement
   error convolved with the Fisher population; with unresolved nodes it is the mean over the two
   candidate Φ. Φ does not enter the detection criterion, so it needs no selection term.
+* The mass error is σ_M,i(M) = sqrt(σ_a,i² + (f_i M)²): an astrometric part σ_a (constant in M,
+  since σ_M/M ≈ √2/(S/N) and S/N ∝ M) and a part f_i M from the binary's mass uncertainty.
+  ``mass_err`` is σ at the measured mass and ``mass_frac_err_sys`` is f_i (0 if absent).
 * The period carries no information on Λ while k is fixed (P_p = k P_bin exactly).
 
 The mass function's upper end: a hard truncation at a free M_max makes the likelihood
@@ -60,7 +63,8 @@ class Detections(NamedTuple):
     ln_lo: jax.Array  # ln of the lower end of the mass window [ln M_J]
     ln_hi: jax.Array  # ln of the upper end
     m_obs: jax.Array  # measured mass [M_J]
-    m_err: jax.Array  # its uncertainty [M_J]
+    m_err_abs: jax.Array  # mass-independent part of the uncertainty [M_J]
+    m_err_frac: jax.Array  # fractional part: σ_M(M) = sqrt(m_err_abs² + (m_err_frac M)²)
     phi1: jax.Array  # mutual-inclination candidate 1 [rad]
     phi2: jax.Array  # candidate 2 (equal to phi1 when nodes are resolved)
     phi_err_deg: jax.Array  # angular error of the measured orbit normal [deg]
@@ -122,7 +126,8 @@ def log_mass_term(det: Detections, mf: MassFunction):
     def log_f(u):
         m = jnp.exp(u)
         return (log_pdf_lnm(m, mf)
-                + _log_gauss(det.m_obs[..., None], m, det.m_err[..., None]))
+                + _log_gauss(det.m_obs[..., None], m,
+                             jnp.hypot(det.m_err_abs[..., None], det.m_err_frac[..., None] * m)))
 
     pieces = [_gl_logsumexp(log_f, a, b) for a, b in ((det.ln_lo, k1), (k1, k2), (k2, det.ln_hi))]
     return jax.nn.logsumexp(jnp.stack(pieces), axis=0)
@@ -199,9 +204,10 @@ def prepare_data(survey: Survey, host_index: np.ndarray, det_cols: dict, model: 
                  *, where: str = "detections") -> PopulationData:
     """Compress ``survey`` and align detections with their hosts (rows of ``survey``).
 
-    ``det_cols`` holds ``mass``, ``mass_err`` [M_J] and either ``phi``, ``phi_err`` [deg] or
-    the orbit angles ``inc_bin``, ``node_bin``, ``inc_planet``, ``node_planet`` [deg] with
-    ``inc_bin_err``, ``inc_planet_err`` and ``nodes_resolved``.
+    ``det_cols`` holds ``mass``, ``mass_err`` [M_J] (optionally ``mass_frac_err_sys``, the part
+    of the error proportional to the mass, e.g. from the binary's mass) and either ``phi``,
+    ``phi_err`` [deg] or the orbit angles ``inc_bin``, ``node_bin``, ``inc_planet``,
+    ``node_planet`` [deg] with ``inc_bin_err``, ``inc_planet_err`` and ``nodes_resolved``.
     """
     g, p = model.gaia, model.planets
     m_lim, acc = survey_mass_limits(survey, period_ratio=p.period_ratio,
@@ -219,8 +225,15 @@ def prepare_data(survey: Survey, host_index: np.ndarray, det_cols: dict, model: 
     m_lim_h = np.asarray(m_lim)[host_index] if n else np.zeros(0)
     m_obs = np.asarray(det_cols["mass"], dtype=float)
     m_err = np.asarray(det_cols["mass_err"], dtype=float)
-    lo = np.maximum.reduce([m_lim_h, np.full(n, p.mass_min_mj), m_obs - WINDOW_SIGMA * m_err])
-    hi = np.minimum(p.mass_cap_mj, m_obs + WINDOW_SIGMA * m_err)
+    frac = np.asarray(det_cols.get("mass_frac_err_sys", np.zeros(n)), dtype=float)
+    err_abs = np.sqrt(np.maximum(m_err**2 - (frac * m_obs) ** 2, 0.0))
+    for i in np.flatnonzero(err_abs <= 0.0):
+        raise InputError(f"{where}: row {i + 1}, column 'mass_err': {m_err[i]:g} M_J is not "
+                         f"larger than mass_frac_err_sys x mass = {frac[i] * m_obs[i]:g} M_J")
+    # window: ±6σ, with σ taken at the upper end for a mass-proportional term
+    wide = np.hypot(err_abs, frac * (m_obs + WINDOW_SIGMA * m_err))
+    lo = np.maximum.reduce([m_lim_h, np.full(n, p.mass_min_mj), m_obs - WINDOW_SIGMA * wide])
+    hi = np.minimum(p.mass_cap_mj, m_obs + WINDOW_SIGMA * wide)
     for i in range(n):
         if not acc_np[host_index[i]]:
             raise InputError(f"{where}: row {i + 1}: host's period is not accessible at k = "
@@ -250,7 +263,7 @@ def prepare_data(survey: Survey, host_index: np.ndarray, det_cols: dict, model: 
     clip = 1e-9
     det = Detections(
         ln_lo=jnp.log(jnp.asarray(lo)), ln_hi=jnp.log(jnp.asarray(hi)),
-        m_obs=jnp.asarray(m_obs), m_err=jnp.asarray(m_err),
+        m_obs=jnp.asarray(m_obs), m_err_abs=jnp.asarray(err_abs), m_err_frac=jnp.asarray(frac),
         phi1=jnp.clip(jnp.asarray(phi1), clip, np.pi - clip),
         phi2=jnp.clip(jnp.asarray(phi2), clip, np.pi - clip),
         phi_err_deg=jnp.asarray(phi_err), ambiguous=jnp.asarray(ambiguous),

@@ -13,8 +13,10 @@ Given true hyperparameters Λ and a PRNG key:
    :func:`gaiacbp.selection.is_detected`, the same as in the forecast and the likelihood — and
    Poisson(η (1 − S)) undetected ones, which are only counted;
 3. measurements of each detected planet at its S/N = a_1,p √N_m / σ_m (:func:`measure`):
-   fractional mass error sqrt((√2/(S/N))² + ((2/3) σ_Mbin/M_bin)²) (M_p ∝ M_bin^{2/3} at fixed
-   a_1,p), orbit-normal error 10° × 20/(S/N) as a Fisher scatter of the normal, the binary's
+   mass error σ_M(M) = sqrt(σ_a² + (f M)²) with the astrometric part σ_a = √2 M/(S/N) (constant
+   in M, as S/N ∝ M) and f = (2/3) σ_Mbin/M_bin (M_p ∝ M_bin^{2/3} at fixed a_1,p); the table
+   gives ``mass_err`` = σ_M at the measured mass and ``mass_frac_err_sys`` = f;
+   orbit-normal error 10° × 20/(S/N) as a Fisher scatter of the normal, the binary's
    normal 0.5°, fractional period error 0.002 × 20/(S/N). With ``nodes_resolved = false`` both
    nodes are reported modulo 180°.
 
@@ -174,9 +176,9 @@ def _measure_core(key, m_bin, distance, sigma_m, n_meas, mass, period, normal, b
     a1p = planet_signature_uas(m_bin, mass, period, distance)
     s_n = snr(a1p, sigma_m, n_meas)
     k_m, k_p, k_n, k_b = jax.random.split(key, 4)
-    frac = jnp.sqrt((mk.mass_frac_err_snr / s_n) ** 2
-                    + (2.0 / 3.0 * mk.binary_mass_frac_err) ** 2)
-    m_err = frac * mass
+    err_abs = mk.mass_frac_err_snr / s_n * mass  # astrometric: constant in M (S/N ∝ M)
+    f_sys = 2.0 / 3.0 * mk.binary_mass_frac_err  # from the binary's mass: ∝ M
+    m_obs = mass + jnp.hypot(err_abs, f_sys * mass) * jax.random.normal(k_m, mass.shape)
     p_err = mk.period_frac_err_at_snr20 * 20.0 / s_n * period
     sig_n = mk.incl_err_deg_at_snr20 * 20.0 / s_n
     n_obs = sample_fisher_about(k_n, normal, kappa_from_sigma_deg(sig_n))
@@ -185,7 +187,8 @@ def _measure_core(key, m_bin, distance, sigma_m, n_meas, mass, period, normal, b
     inc_b, node_b = normal_angles(zb_obs)
     shape = mass.shape
     return {
-        "mass": mass + m_err * jax.random.normal(k_m, shape), "mass_err": m_err,
+        "mass": m_obs, "mass_err": jnp.hypot(err_abs, f_sys * m_obs),
+        "mass_frac_err_sys": jnp.full(shape, f_sys),
         "period": period + p_err * jax.random.normal(k_p, shape), "period_err": p_err,
         "inc_bin": jnp.rad2deg(inc_b), "inc_bin_err": jnp.full(shape, mk.binary_incl_err_deg),
         "node_bin": jnp.rad2deg(node_b), "inc_planet": jnp.rad2deg(inc_p),
@@ -212,8 +215,8 @@ def measure(key, planets: dict, survey: Survey, model: ModelConfig) -> dict:
         np.concatenate([np.asarray(planets["binary_normal"]).reshape(-1, 3),
                         np.tile(unit, (n_pad - nd, 1))]),
         model=model)
-    order = ("mass", "mass_err", "period", "period_err", "inc_bin", "inc_bin_err", "node_bin",
-             "inc_planet", "inc_planet_err", "node_planet", "snr")
+    order = ("mass", "mass_err", "mass_frac_err_sys", "period", "period_err", "inc_bin",
+             "inc_bin_err", "node_bin", "inc_planet", "inc_planet_err", "node_planet", "snr")
     out = {k: np.asarray(out[k])[:nd] for k in order}
     if not model.mock.nodes_resolved:
         out["node_planet"] = np.mod(out["node_planet"], 180.0)
