@@ -15,8 +15,11 @@ orientation integrated out, is exact — no quadrature:
           + \frac{f_{iso}}{4π}\right],\quad R = \sqrt{κ^2 + κ_o^2 + 2 κ κ_o \cos Φ_o}.
 
 Astrometry alone leaves each orbit's node ambiguous by 180°, so a measurement gives two
-candidates cos Φ_± = cos i_b cos i_p ± sin i_b sin i_p cos(Ω_b − Ω_p), and the measurement
-density is the mean of the two.
+candidate normals, at cos Φ_± = cos i_b cos i_p ± sin i_b sin i_p cos(Ω_b − Ω_p) from the
+binary's. The likelihood of the pair is the mean of the two candidates' densities *per
+steradian* (:func:`log_measured_normal_density`; the mapping between the candidates is a
+reflection, which preserves solid angle) — not of their densities in Φ, which would weight each
+candidate by its sin Φ.
 """
 
 import jax
@@ -53,16 +56,24 @@ def log_fisher_phi(phi, sigma_deg):
     return jnp.log(2.0 * jnp.pi) + log_fisher_norm(k) + k * jnp.cos(phi) + jnp.log(jnp.sin(phi))
 
 
-def log_measured_phi_density(phi_obs, sigma_phi_deg, sigma_obs_deg, isotropic_fraction=0.0):
-    """ln p(Φ_o | σ_Φ, f_iso) for a measurement of Fisher error σ_obs [per radian of Φ_o]."""
+def log_measured_normal_density(phi_obs, sigma_phi_deg, sigma_obs_deg, isotropic_fraction=0.0):
+    """ln p(n_o | σ_Φ, f_iso): density per steradian of the measured planet normal n_o, at angle
+    Φ_o from the binary's normal, for a Fisher measurement error σ_obs."""
     k = kappa_from_sigma_deg(sigma_phi_deg)
     ko = kappa_from_sigma_deg(sigma_obs_deg)
     phi_obs = as_float(phi_obs)
     r = jnp.sqrt(k * k + ko * ko + 2.0 * k * ko * jnp.cos(phi_obs))
     log_conv = log_fisher_norm(k) + log_fisher_norm(ko) - log_fisher_norm(r)
     f = as_float(isotropic_fraction)
-    log_mix = jnp.logaddexp(jnp.log1p(-f) + log_conv, jnp.log(f) - LOG_4PI)
-    return jnp.log(2.0 * jnp.pi) + jnp.log(jnp.sin(phi_obs)) + log_mix
+    return jnp.logaddexp(jnp.log1p(-f) + log_conv, jnp.log(f) - LOG_4PI)
+
+
+def log_measured_phi_density(phi_obs, sigma_phi_deg, sigma_obs_deg, isotropic_fraction=0.0):
+    """ln p(Φ_o | σ_Φ, f_iso) for a measurement of Fisher error σ_obs [per radian of Φ_o]."""
+    phi_obs = as_float(phi_obs)
+    return (jnp.log(2.0 * jnp.pi) + jnp.log(jnp.sin(phi_obs))
+            + log_measured_normal_density(phi_obs, sigma_phi_deg, sigma_obs_deg,
+                                          isotropic_fraction))
 
 
 def mutual_inclination_candidates(i_b, node_b, i_p, node_p):
@@ -115,6 +126,7 @@ __all__ = [
     "kappa_from_sigma_deg",
     "log_fisher_norm",
     "log_fisher_phi",
+    "log_measured_normal_density",
     "log_measured_phi_density",
     "mutual_inclination_candidates",
     "normal_angles",

@@ -7,7 +7,7 @@ Loredo 2004):
 
 .. math::
     \ln L(Λ) = −N_{exp}(Λ) + \sum_i \left[\ln η + \ln \int_{M_{lim,h(i)}}^{M_{cap}} p(M|Λ)\,
-               N(M_i^{obs} | M, σ_{M,i}(M))\, dM + \ln p(Φ_i^{obs} | σ_Φ)\right],
+               N(M_i^{obs} | M, σ_{M,i}(M))\, dM + \ln p(n_{o,i} | σ_Φ)\right],
     \qquad N_{exp}(Λ) = η \sum_j S(M_{lim,j} | Λ).
 
 * The selection term N_exp is :func:`gaiacbp.selection.expected_yield` on the survey compressed
@@ -16,9 +16,10 @@ Loredo 2004):
 * The mass integral (the detection step 1[M ≥ M_lim] times the measurement density) is a
   Gauss–Legendre rule in ln M on the window [max(M_lim, M_min, M^obs − 6σ), min(M_cap,
   M^obs + 6σ)], split at M_turn and M_max where the mass function has kinks.
-* The mutual-inclination term is closed form (:mod:`gaiacbp.inclination`): a Fisher measurement
-  error convolved with the Fisher population; with unresolved nodes it is the mean over the two
-  candidate Φ. Φ does not enter the detection criterion, so it needs no selection term.
+* The mutual-inclination term is closed form (:mod:`gaiacbp.inclination`): the density per
+  steradian of the measured planet normal, a Fisher measurement error convolved with the Fisher
+  population; with unresolved nodes it is the mean over the two candidate normals. Φ does not
+  enter the detection criterion, so it needs no selection term.
 * The mass error is σ_M,i(M) = sqrt(σ_a,i² + (f_i M)²): an astrometric part σ_a (constant in M,
   since σ_M/M ≈ √2/(S/N) and S/N ∝ M) and a part f_i M from the binary's mass uncertainty.
   ``mass_err`` is σ at the measured mass and ``mass_frac_err_sys`` is f_i (0 if absent).
@@ -40,7 +41,7 @@ import numpyro.distributions as dist
 
 from ._jax import as_float
 from .config import HYPERPARAMETERS, ModelConfig
-from .inclination import log_measured_phi_density
+from .inclination import log_measured_normal_density
 from .io import InputError
 from .massfunction import MassFunction, log_pdf_lnm
 from .selection import (
@@ -69,6 +70,7 @@ class Detections(NamedTuple):
     phi2: jax.Array  # candidate 2 (equal to phi1 when nodes are resolved)
     phi_err_deg: jax.Array  # angular error of the measured orbit normal [deg]
     ambiguous: jax.Array  # 1.0 where the node ambiguity gives two candidates
+    weight: jax.Array  # 1.0 for a detection, 0.0 for padding (fixed shapes: one compile)
 
 
 class PopulationData(NamedTuple):
@@ -134,9 +136,12 @@ def log_mass_term(det: Detections, mf: MassFunction):
 
 
 def log_phi_term(det: Detections, sigma_phi_deg, isotropic_fraction):
-    """ln p(Φ^obs | σ_Φ) per detection, the two-candidate mean where nodes are unresolved."""
-    l1 = log_measured_phi_density(det.phi1, sigma_phi_deg, det.phi_err_deg, isotropic_fraction)
-    l2 = log_measured_phi_density(det.phi2, sigma_phi_deg, det.phi_err_deg, isotropic_fraction)
+    """ln p(n_o | σ_Φ) per detection — the measured planet normal's density per steradian —
+    the mean over the two candidates where nodes are unresolved."""
+    l1 = log_measured_normal_density(det.phi1, sigma_phi_deg, det.phi_err_deg,
+                                     isotropic_fraction)
+    l2 = log_measured_normal_density(det.phi2, sigma_phi_deg, det.phi_err_deg,
+                                     isotropic_fraction)
     both = jnp.logaddexp(l1, l2) - jnp.log(2.0)
     return jnp.where(det.ambiguous > 0, both, l1)
 
@@ -149,7 +154,7 @@ def log_likelihood(params: dict, data: PopulationData, fixed: FixedPopulation):
     det = data.detections
     per_det = (jnp.log(eta) + log_mass_term(det, mf)
                + log_phi_term(det, params["sigma_phi_deg"], fixed.isotropic_fraction))
-    return -n_exp + jnp.sum(per_det), n_exp
+    return -n_exp + jnp.sum(jnp.where(det.weight > 0, per_det, 0.0)), n_exp
 
 
 def prior_distribution(spec: tuple):
@@ -201,13 +206,15 @@ def survey_arrays(cols: dict) -> Survey:
 
 
 def prepare_data(survey: Survey, host_index: np.ndarray, det_cols: dict, model: ModelConfig,
-                 *, where: str = "detections") -> PopulationData:
+                 *, where: str = "detections", pad_to: int = 1) -> PopulationData:
     """Compress ``survey`` and align detections with their hosts (rows of ``survey``).
 
     ``det_cols`` holds ``mass``, ``mass_err`` [M_J] (optionally ``mass_frac_err_sys``, the part
     of the error proportional to the mass, e.g. from the binary's mass) and either ``phi``,
     ``phi_err`` [deg] or the orbit angles ``inc_bin``, ``node_bin``, ``inc_planet``,
     ``node_planet`` [deg] with ``inc_bin_err``, ``inc_planet_err`` and ``nodes_resolved``.
+    With ``pad_to`` > 1 the detections are padded (weight 0) to a multiple of it, so that
+    catalogues of similar size share one compiled sampler (simulation-based calibration).
     """
     g, p = model.gaia, model.planets
     m_lim, acc = survey_mass_limits(survey, period_ratio=p.period_ratio,
@@ -261,13 +268,16 @@ def prepare_data(survey: Survey, host_index: np.ndarray, det_cols: dict, model: 
         ambiguous = 1.0 - np.asarray(det_cols["nodes_resolved"], dtype=float)
     # keep Φ strictly inside (0, π) where its density has a sin Φ factor
     clip = 1e-9
-    det = Detections(
-        ln_lo=jnp.log(jnp.asarray(lo)), ln_hi=jnp.log(jnp.asarray(hi)),
-        m_obs=jnp.asarray(m_obs), m_err_abs=jnp.asarray(err_abs), m_err_frac=jnp.asarray(frac),
-        phi1=jnp.clip(jnp.asarray(phi1), clip, np.pi - clip),
-        phi2=jnp.clip(jnp.asarray(phi2), clip, np.pi - clip),
-        phi_err_deg=jnp.asarray(phi_err), ambiguous=jnp.asarray(ambiguous),
-    )
+    cols = {"ln_lo": np.log(lo), "ln_hi": np.log(hi), "m_obs": m_obs, "m_err_abs": err_abs,
+            "m_err_frac": frac, "phi1": np.clip(phi1, clip, np.pi - clip),
+            "phi2": np.clip(phi2, clip, np.pi - clip), "phi_err_deg": phi_err,
+            "ambiguous": ambiguous, "weight": np.ones(n)}
+    n_pad = max(pad_to, pad_to * -(-n // pad_to)) if pad_to > 1 else n
+    dummy = {"ln_lo": 0.0, "ln_hi": 1.0, "m_obs": 1.5, "m_err_abs": 1.0, "m_err_frac": 0.0,
+             "phi1": 0.5, "phi2": 0.5, "phi_err_deg": 10.0, "ambiguous": 0.0, "weight": 0.0}
+    det = Detections(**{k: jnp.asarray(np.concatenate([np.asarray(v, dtype=float),
+                                                       np.full(n_pad - n, dummy[k])]))
+                        for k, v in cols.items()})
     return PopulationData(cs, det)
 
 

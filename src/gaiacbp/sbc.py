@@ -33,7 +33,7 @@ def run_replicate(key, model: ModelConfig, *, chains=2, warmup=300, samples=500,
     mock = draw_mock(model, k_mock, truth=truth)
     s_cols = survey_columns(mock["survey"], model)
     d_cols, host = detection_columns(mock["detections"], s_cols["id"])
-    data = prepare_data(survey_arrays(s_cols), host, d_cols, model)
+    data = prepare_data(survey_arrays(s_cols), host, d_cols, model, pad_to=128)
     mcmc = run_nuts(k_fit, (data, fixed_population(model), resolve_priors(model)),
                     chains=chains, warmup=warmup, samples=samples, sampler=model.sampler,
                     progress_bar=False)
