@@ -10,6 +10,7 @@ bulk ESS per sampled hyperparameter, and :func:`health_warnings` the convergence
 
 import sys
 from dataclasses import dataclass
+from functools import partial
 
 import arviz as az
 import jax
@@ -66,13 +67,11 @@ def fit_catalogue(detections_path, survey_path, model: ModelConfig, *, chains=No
     d_cols, host = read_detections(detections_path, s_cols["id"])
     survey = survey_arrays(s_cols)
     data = prepare_data(survey, host, d_cols, model, where=str(detections_path))
-    fixed = fixed_population(model)
-    priors = resolve_priors(model)
     names = sampled_names(model)
     k_run, k_prior, k_pp, k_ppc = jax.random.split(jax.random.key(seed), 4)
     t0 = time.perf_counter()
-    mcmc = run_nuts(k_run, (data, fixed, priors), chains=chains, warmup=warmup,
-                    samples=samples, sampler=sm, progress_bar=progress_bar)
+    mcmc = run_nuts(k_run, make_mcmc(model, chains=chains, warmup=warmup, samples=samples,
+                                     progress_bar=progress_bar), data)
     wall = time.perf_counter() - t0
     extra = mcmc.get_extra_fields(group_by_chain=True)
     idata = az.from_numpyro(mcmc, log_likelihood=False)
@@ -114,25 +113,31 @@ def fit_catalogue(detections_path, survey_path, model: ModelConfig, *, chains=No
                      int(np.sum(extra["diverging"])), wall)
 
 
-def run_nuts(key, model_args, *, chains, warmup, samples, sampler, progress_bar=True):
-    """NUTS on :func:`gaiacbp.likelihood.population_model`.
+def make_mcmc(model: ModelConfig, *, chains, warmup, samples, progress_bar=True) -> MCMC:
+    """An MCMC (NUTS) object for ``model``'s population model with data as its only argument.
 
     Chains run in parallel when JAX has a device per chain (the CLI asks for
     ``--xla_force_host_platform_device_count`` CPU devices before JAX starts), with NumPyro's
     progress bar; otherwise they are vectorised on one device, without a per-iteration
-    progress bar (which would slow a vectorised run several-fold).
+    progress bar (which would slow a vectorised run several-fold). Model arguments are traced
+    (``jit_model_args``), so one object refits data sets of the same shapes without compiling.
     """
+    sm = model.sampler
     parallel = jax.local_device_count() >= chains
-    kernel = NUTS(population_model, dense_mass=sampler.dense_mass,
-                  target_accept_prob=sampler.target_accept,
-                  max_tree_depth=sampler.max_tree_depth)
-    mcmc = MCMC(kernel, num_warmup=warmup, num_samples=samples, num_chains=chains,
+    kernel = NUTS(partial(population_model, fixed=fixed_population(model),
+                          priors=resolve_priors(model)),
+                  dense_mass=sm.dense_mass, target_accept_prob=sm.target_accept,
+                  max_tree_depth=sm.max_tree_depth)
+    return MCMC(kernel, num_warmup=warmup, num_samples=samples, num_chains=chains,
                 chain_method="parallel" if parallel else "vectorized",
-                progress_bar=progress_bar and parallel)
-    if progress_bar and not parallel:
-        print(f"running {chains} vectorised chains x {warmup + samples} iterations ...",
-              file=sys.stderr)
-    mcmc.run(key, *model_args, extra_fields=("num_steps", "diverging"))
+                progress_bar=progress_bar and parallel, jit_model_args=True)
+
+
+def run_nuts(key, mcmc: MCMC, data) -> MCMC:
+    """Run ``mcmc`` (from :func:`make_mcmc`) on prepared data; returns it."""
+    if mcmc.progress_bar is False and mcmc.chain_method == "vectorized" and sys.stderr.isatty():
+        print(f"running {mcmc.num_chains} vectorised chains ...", file=sys.stderr)
+    mcmc.run(key, data, extra_fields=("num_steps", "diverging"))
     return mcmc
 
 
@@ -188,4 +193,4 @@ def print_summary(summary: dict, result: FitResult, file=sys.stdout) -> None:
 
 
 __all__ = ["ESS_MIN", "RHAT_MAX", "FitResult", "fit_catalogue", "health_warnings",
-           "print_summary", "sampled_names", "summarize"]
+           "make_mcmc", "print_summary", "run_nuts", "sampled_names", "summarize"]

@@ -47,10 +47,10 @@ from .massfunction import MassFunction, log_pdf_lnm
 from .selection import (
     CompressedSurvey,
     Survey,
-    compress,
+    compress_padded,
     expected_yield,
     mass_grid,
-    survey_mass_limits,
+    survey_mass_limits_padded,
 )
 
 N_GL: int = 24  # Gauss–Legendre nodes per piece (the mass window is split at the kinks)
@@ -217,8 +217,9 @@ def prepare_data(survey: Survey, host_index: np.ndarray, det_cols: dict, model: 
     catalogues of similar size share one compiled sampler (simulation-based calibration).
     """
     g, p = model.gaia, model.planets
-    m_lim, acc = survey_mass_limits(survey, period_ratio=p.period_ratio,
-                                    snr_threshold=g.snr_threshold, duration_day=g.duration_day)
+    m_lim, acc = survey_mass_limits_padded(survey, period_ratio=p.period_ratio,
+                                           snr_threshold=g.snr_threshold,
+                                           duration_day=g.duration_day)
     acc_np = np.asarray(acc)
     if not acc_np.any():
         raise InputError(
@@ -227,7 +228,7 @@ def prepare_data(survey: Survey, host_index: np.ndarray, det_cols: dict, model: 
             f"within the {g.duration_yr:g}-yr mission)"
         )
     edges = mass_grid(p.mass_min_mj, p.mass_cap_mj, breaks_mj=(p.mass_turn_mj,))
-    cs = compress(m_lim, acc, edges)
+    cs = compress_padded(m_lim, acc, edges)
     n = len(host_index)
     m_lim_h = np.asarray(m_lim)[host_index] if n else np.zeros(0)
     m_obs = np.asarray(det_cols["mass"], dtype=float)

@@ -50,20 +50,22 @@ from .massfunction import cdf, quantile, survival
 from .orbits import planet_signature_uas, snr
 from .photometry import distance_modulus
 from .population import draw_binaries, draw_distances
-from .selection import Survey, compress, expected_yield, mass_grid, survey_mass_limits
+from .selection import (
+    SURVEY_PAD,
+    Survey,
+    compress,
+    expected_yield,
+    mass_grid,
+    pad_rows,
+    padded_size,
+    survey_mass_limits_padded,
+)
 
 PAD = 256  # detections are padded to a multiple of this
-SURVEY_PAD = 4096  # survey arrays are padded to a multiple of this inside jitted stages
 
 
 def _pad(n: int, unit: int = PAD) -> int:
-    return max(unit, unit * math.ceil(n / unit))
-
-
-def _padded(x, n_pad, value=0.0):
-    """``x`` padded along its first axis to ``n_pad`` (on the host: no per-shape compiles)."""
-    x = np.asarray(x)
-    return np.pad(x, [(0, n_pad - x.shape[0])] + [(0, 0)] * (x.ndim - 1), constant_values=value)
+    return padded_size(n, unit)
 
 
 @partial(jax.jit, static_argnames=("model", "n"))
@@ -122,20 +124,11 @@ def _detected_planets(key, n_det, mf, sigma_phi_deg, f_iso, m_lim, inc_b, node_b
     return host, mass, n_p, z_b
 
 
-@jax.jit
-def _limits(survey: Survey, period_ratio, snr_threshold, duration_day):
-    return survey_mass_limits(survey, period_ratio=period_ratio, snr_threshold=snr_threshold,
-                              duration_day=duration_day)
-
-
 def mass_limits_padded(survey: Survey, model: ModelConfig):
-    """M_lim and accessibility of every survey binary (computed on a padded, jitted path)."""
-    n = survey.m_bin.shape[0]
-    n_pad = _pad(n, SURVEY_PAD)
-    padded = Survey(*(jnp.asarray(_padded(x, n_pad, 1.0)) for x in survey))
+    """M_lim and accessibility of every survey binary (padded, jitted path)."""
     p, g = model.planets, model.gaia
-    m_lim, acc = _limits(padded, p.period_ratio, g.snr_threshold, g.duration_day)
-    return np.asarray(m_lim)[:n], np.asarray(acc)[:n]
+    return survey_mass_limits_padded(survey, period_ratio=p.period_ratio,
+                                     snr_threshold=g.snr_threshold, duration_day=g.duration_day)
 
 
 def draw_detected(key, survey: Survey, arrays: dict, params: dict, model: ModelConfig,
@@ -151,12 +144,12 @@ def draw_detected(key, survey: Survey, arrays: dict, params: dict, model: ModelC
     mf = mass_function(params, fixed_population(model))
     k_c, k_p = jax.random.split(key)
     n_sv = _pad(len(arrays["inc_bin"]), SURVEY_PAD)
-    m_lim_p, acc_p = _padded(m_lim, n_sv, 1.0), _padded(acc, n_sv, False)
+    m_lim_p, acc_p = pad_rows(m_lim, n_sv, 1.0), pad_rows(acc, n_sv, False)
     n_det, n_undet = _detected_counts(k_c, params["eta"], mf, m_lim_p, acc_p)
     total = int(jnp.sum(n_det))
     host, mass, n_p, z_b = _detected_planets(
         k_p, n_det, mf, params["sigma_phi_deg"], p.isotropic_fraction, m_lim_p,
-        _padded(arrays["inc_bin"], n_sv), _padded(arrays["node_bin"], n_sv),
+        pad_rows(arrays["inc_bin"], n_sv), pad_rows(arrays["node_bin"], n_sv),
         n_pad=_pad(total))
     host = np.asarray(host)[:total]
     n_p, z_b = np.asarray(n_p)[:total], np.asarray(z_b)[:total]
@@ -204,12 +197,12 @@ def measure(key, planets: dict, survey: Survey, model: ModelConfig) -> dict:
     unit = np.array([0.0, 0.0, 1.0])
 
     def host_col(x, value=1.0):
-        return _padded(np.asarray(x)[h], n_pad, value)
+        return pad_rows(np.asarray(x)[h], n_pad, value)
 
     out = _measure_core(
         key, host_col(survey.m_bin), host_col(survey.distance), host_col(survey.sigma_m),
-        host_col(survey.n_meas), _padded(planets["mass"], n_pad, 1.0),
-        _padded(planets["period"], n_pad, 1.0),
+        host_col(survey.n_meas), pad_rows(planets["mass"], n_pad, 1.0),
+        pad_rows(planets["period"], n_pad, 1.0),
         np.concatenate([np.asarray(planets["normal"]).reshape(-1, 3),
                         np.tile(unit, (n_pad - nd, 1))]),
         np.concatenate([np.asarray(planets["binary_normal"]).reshape(-1, 3),
@@ -268,8 +261,8 @@ def draw_mock(model: ModelConfig, key, truth: dict | None = None) -> dict:
     mf = mass_function(truth, fixed_population(model))
     edges = mass_grid(p.mass_min_mj, p.mass_cap_mj, breaks_mj=(p.mass_turn_mj,))
     n_sv = _pad(n_bin, SURVEY_PAD)
-    n_expected = float(_n_expected(_padded(m_lim, n_sv, 1.0), _padded(acc, n_sv, False), edges,
-                                   truth["eta"], mf))
+    n_expected = float(_n_expected(pad_rows(m_lim, n_sv, 1.0), pad_rows(acc, n_sv, False),
+                                   edges, truth["eta"], mf))
     truth_out = {
         "hyperparameters": {k: float(v) for k, v in truth.items()},
         "fixed": {"mass_min_mj": p.mass_min_mj, "mass_cap_mj": p.mass_cap_mj,

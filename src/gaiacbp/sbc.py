@@ -15,14 +15,15 @@ import numpy as np
 
 from .catalogue import detection_columns, survey_columns
 from .config import ModelConfig
-from .likelihood import fixed_population, prepare_data, resolve_priors, survey_arrays
+from .likelihood import prepare_data, resolve_priors, survey_arrays
 from .predictive import sample_prior
 
 LEVELS = (0.5, 0.9)
 
 
-def run_replicate(key, model: ModelConfig, *, chains=2, warmup=300, samples=500, n_rank=100):
-    """One SBC replicate; returns truth, ranks, coverage flags and sampler diagnostics."""
+def run_replicate(key, model: ModelConfig, mcmc, *, n_rank=100):
+    """One SBC replicate with the sampler ``mcmc`` (:func:`gaiacbp.fit.make_mcmc`, reused
+    across replicates); returns truth, ranks, coverage flags and sampler diagnostics."""
     from .fit import run_nuts
     from .mock import draw_mock
 
@@ -33,10 +34,10 @@ def run_replicate(key, model: ModelConfig, *, chains=2, warmup=300, samples=500,
     mock = draw_mock(model, k_mock, truth=truth)
     s_cols = survey_columns(mock["survey"], model)
     d_cols, host = detection_columns(mock["detections"], s_cols["id"])
-    data = prepare_data(survey_arrays(s_cols), host, d_cols, model, pad_to=128)
-    mcmc = run_nuts(k_fit, (data, fixed_population(model), resolve_priors(model)),
-                    chains=chains, warmup=warmup, samples=samples, sampler=model.sampler,
-                    progress_bar=False)
+    # two padding classes keep the number of sampler compilations small
+    pad = 128 if len(host) <= 128 else 1024
+    data = prepare_data(survey_arrays(s_cols), host, d_cols, model, pad_to=pad)
+    run_nuts(k_fit, mcmc, data)
     post = mcmc.get_samples()
     extra = mcmc.get_extra_fields()
     out = {"truth": truth, "n_detected": int(len(d_cols["mass"])),

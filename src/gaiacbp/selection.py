@@ -103,6 +103,48 @@ def survey_expected_yield(survey: Survey, eta, mf: MassFunction, *, period_ratio
     return expected_yield(compress(m_lim, acc, edges), eta, mf)[0]
 
 
+SURVEY_PAD: int = 4096  # surveys are padded to a multiple of this on the jitted paths
+
+
+def padded_size(n: int, unit: int = SURVEY_PAD) -> int:
+    """Smallest multiple of ``unit`` (at least ``unit``) holding ``n`` rows."""
+    return max(unit, unit * math.ceil(n / unit))
+
+
+def pad_rows(x, n_pad: int, value=0.0) -> np.ndarray:
+    """``x`` padded along its first axis to ``n_pad`` rows (on the host: no per-shape compile)."""
+    x = np.asarray(x)
+    return np.pad(x, [(0, n_pad - x.shape[0])] + [(0, 0)] * (x.ndim - 1), constant_values=value)
+
+
+@jax.jit
+def _limits_jit(survey: Survey, period_ratio, snr_threshold, duration_day):
+    return survey_mass_limits(survey, period_ratio=period_ratio, snr_threshold=snr_threshold,
+                              duration_day=duration_day)
+
+
+def survey_mass_limits_padded(survey: Survey, *, period_ratio, snr_threshold, duration_day):
+    """:func:`survey_mass_limits` on a padded, jitted path (one compile per size class);
+    returns host arrays of the survey's length."""
+    n = survey.m_bin.shape[0]
+    n_pad = padded_size(n)
+    padded = Survey(*(jnp.asarray(pad_rows(x, n_pad, 1.0)) for x in survey))
+    m_lim, acc = _limits_jit(padded, period_ratio, snr_threshold, duration_day)
+    return np.asarray(m_lim)[:n], np.asarray(acc)[:n]
+
+
+@jax.jit
+def _compress_jit(m_lim, accessible, edges):
+    return compress(m_lim, accessible, edges)
+
+
+def compress_padded(m_lim_mj, accessible, edges) -> CompressedSurvey:
+    """:func:`compress` (one segment) on a padded, jitted path; padding rows are inaccessible."""
+    n_pad = padded_size(len(m_lim_mj))
+    return _compress_jit(jnp.asarray(pad_rows(m_lim_mj, n_pad, 1.0)),
+                         jnp.asarray(pad_rows(accessible, n_pad, False)), jnp.asarray(edges))
+
+
 def is_detected(m_planet_mj, m_lim_mj, accessible):
     """The step criterion for a drawn planet: covered period and mass above the limit."""
     return accessible & (as_float(m_planet_mj) >= as_float(m_lim_mj))
@@ -167,12 +209,17 @@ __all__ = [
     "N_MOMENTS",
     "CompressedSurvey",
     "Survey",
+    "SURVEY_PAD",
     "compress",
+    "compress_padded",
     "detection_sum",
     "expected_yield",
     "is_detected",
     "mass_grid",
     "mass_limits",
+    "pad_rows",
+    "padded_size",
     "survey_expected_yield",
     "survey_mass_limits",
+    "survey_mass_limits_padded",
 ]
