@@ -11,7 +11,8 @@ model's precision model; an optional ``vi`` column gives the colour term); optio
 the orbit angles ``inc_bin``, ``inc_bin_err``, ``node_bin``, ``inc_planet``, ``inc_planet_err``,
 ``node_planet`` [deg] with ``nodes_resolved`` (bool; false: each node is known modulo 180°).
 
-ECSV (default) or FITS, with units. Refused, with a message naming file, row and column:
+ECSV (default) or FITS, with units (CSV too: no units, columns in the units above). Refused, with a
+message naming file, row and column:
 missing columns, missing or wrong units, NaNs, non-positive masses, periods or distances, a
 host id absent from the survey, duplicate ids.
 """
@@ -56,7 +57,14 @@ ANGLE_COLUMNS = [
 
 
 def _as_ids(values) -> np.ndarray:
-    return np.asarray([str(v) for v in np.asarray(values).tolist()])
+    """Ids as text (FITS returns text columns as bytes)."""
+    return np.asarray([v.decode() if isinstance(v, bytes) else str(v)
+                       for v in np.asarray(values).tolist()])
+
+
+def _is_csv(where: str) -> bool:
+    """CSV files carry no units: their columns are taken in the documented units."""
+    return where.lower().endswith(".csv")
 
 
 def read_survey(path: str | Path, model: ModelConfig) -> dict[str, np.ndarray]:
@@ -68,7 +76,7 @@ def survey_columns(table, model: ModelConfig, where: str = "survey") -> dict[str
     """Validated survey columns of an astropy table."""
     if len(table) == 0:
         raise InputError(f"{where}: the survey has no rows")
-    cols = columns_from_table(table, SURVEY_COLUMNS, where)
+    cols = columns_from_table(table, SURVEY_COLUMNS, where, unitless_ok=_is_csv(where))
     cols["id"] = _as_ids(cols["id"])
     check_unique(cols["id"], "id", where)
     if "sigma_m" not in cols:
@@ -92,7 +100,7 @@ def detection_columns(table, survey_ids: np.ndarray, where: str = "detections"
     if len(table) == 0:
         return {c.name: np.zeros(0) for c in spec} | {"nodes_resolved": np.zeros(0, bool)}, \
             np.zeros(0, dtype=int)
-    cols = columns_from_table(table, spec, where)
+    cols = columns_from_table(table, spec, where, unitless_ok=_is_csv(where))
     cols["host_id"] = _as_ids(cols["host_id"])
     if angles:
         if "nodes_resolved" not in table.colnames:

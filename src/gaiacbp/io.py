@@ -87,6 +87,11 @@ def columns_from_table(table: Table, spec: list[Column], where: str, *, unitless
             out[col.name] = vals
             continue
         unit = getattr(c, "unit", None)
+        if isinstance(unit, u.UnrecognizedUnit):  # e.g. FITS TUNIT 'jupiterMass'
+            try:
+                unit = u.Unit(unit.name, format="generic")
+            except ValueError:
+                pass
         if isinstance(c, u.Quantity):  # a QTable column: its numbers in its own unit
             c = c.value
         try:
@@ -162,6 +167,15 @@ def write_table(table: Table | QTable, path: str | Path) -> None:
     p = Path(path)
     fmt = _format(p)
     p.parent.mkdir(parents=True, exist_ok=True)
+    if fmt == "fits":  # FITS knows few units (no M_J): store those columns in SI
+        table = QTable(table)
+        for name in table.colnames:
+            col = table[name]
+            if isinstance(col, u.Quantity):
+                try:
+                    col.unit.to_string(format="fits")
+                except (ValueError, u.UnitsError):
+                    table[name] = col.si
     table.write(str(p), format=fmt, overwrite=True)
 
 

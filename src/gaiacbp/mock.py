@@ -102,11 +102,11 @@ def survey_of(arrays: dict) -> Survey:
 
 
 @jax.jit
-def _detected_counts(key, eta, mf, m_lim, acc):
+def _detected_counts(key, eta, mf, m_lim, acc, valid):
     s = jnp.where(acc, survival(m_lim, mf), 0.0)
     k_d, k_u = jax.random.split(key)
     n_det = jax.random.poisson(k_d, eta * s)
-    n_undet = jax.random.poisson(k_u, eta * jnp.sum(1.0 - s))
+    n_undet = jax.random.poisson(k_u, eta * jnp.sum(jnp.where(valid, 1.0 - s, 0.0)))
     return n_det, n_undet
 
 
@@ -145,7 +145,8 @@ def draw_detected(key, survey: Survey, arrays: dict, params: dict, model: ModelC
     k_c, k_p = jax.random.split(key)
     n_sv = _pad(len(arrays["inc_bin"]), SURVEY_PAD)
     m_lim_p, acc_p = pad_rows(m_lim, n_sv, 1.0), pad_rows(acc, n_sv, False)
-    n_det, n_undet = _detected_counts(k_c, params["eta"], mf, m_lim_p, acc_p)
+    valid = pad_rows(np.ones(len(m_lim), bool), n_sv, False)
+    n_det, n_undet = _detected_counts(k_c, params["eta"], mf, m_lim_p, acc_p, valid)
     total = int(jnp.sum(n_det))
     host, mass, n_p, z_b = _detected_planets(
         k_p, n_det, mf, params["sigma_phi_deg"], p.isotropic_fraction, m_lim_p,

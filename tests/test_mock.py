@@ -1,0 +1,171 @@
+"""Mock catalogues (gaiacbp.mock, inference.md §5): reproducibility, distances uniform in
+volume, Poisson counts, the detection criterion, the measurement model, and the written files.
+
+All mocks use the inference model with ``mock.r_max_pc=60`` (~2 000 binaries, ~40 detections);
+the compiled stages are shared between seeds (padded shapes).
+"""
+
+import json
+import math
+
+import jax
+import numpy as np
+import pytest
+from scipy import stats
+
+from gaiacbp.catalogue import read_detections, read_survey
+from gaiacbp.config import load_model, models_dir
+from gaiacbp.inclination import mutual_inclination_candidates
+from gaiacbp.mock import draw_mock, write_mock
+from gaiacbp.selection import mass_limits
+
+MODEL_PATH = models_dir() / "inference" / "default.toml"
+R_MAX = 60.0
+SEEDS = (1, 2, 3, 4, 5)
+
+
+@pytest.fixture(scope="module")
+def model():
+    # the same settings as test_likelihood and test_cli_inference: compiled stages are shared
+    return load_model(MODEL_PATH, [f"mock.r_max_pc={R_MAX:g}", "sampler.predictive_draws=20"])
+
+
+@pytest.fixture(scope="module")
+def mocks(model):
+    return {s: draw_mock(model, jax.random.key(s)) for s in SEEDS}
+
+
+def _equal_tables(a, b):
+    assert a.colnames == b.colnames
+    for k in a.colnames:
+        np.testing.assert_array_equal(np.asarray(a[k]), np.asarray(b[k]), err_msg=k)
+
+
+def test_same_seed_same_tables(model, mocks):
+    again = draw_mock(model, jax.random.key(SEEDS[0]))
+    _equal_tables(again["survey"], mocks[SEEDS[0]]["survey"])
+    _equal_tables(again["detections"], mocks[SEEDS[0]]["detections"])
+    assert again["truth"] == mocks[SEEDS[0]]["truth"]
+    # and another seed gives another catalogue
+    a, b = mocks[SEEDS[0]]["survey"], mocks[SEEDS[1]]["survey"]
+    assert len(a) != len(b) or not np.array_equal(a["distance"], b["distance"])
+
+
+def test_distances_uniform_in_volume(mocks):
+    """(d / r_max)³ ~ U(0, 1) (KS, p > 1e-3 for each seed) and no binary at a shell edge (a
+    multiple of 5 pc, which the forecast's 'outer' placement would give: expected number of
+    chance hits within 1e-6 pc, ~2000 × 4e-7 ≈ 1e-3)."""
+    for s, m in mocks.items():
+        d = np.asarray(m["survey"]["distance"].value)
+        assert np.all((d > 0) & (d <= R_MAX))
+        assert stats.kstest((d / R_MAX) ** 3, "uniform").pvalue > 1e-3, s
+        assert np.sum(np.abs(d - 5.0 * np.round(d / 5.0)) < 1e-6) == 0, s
+
+
+def test_number_of_binaries(model, mocks):
+    """N_bin ~ Poisson(ρ 4π/3 r³ f_bin): the total over the seeds within 4σ."""
+    b = model.binaries
+    mean = b.density_pc3 * 4 / 3 * math.pi * R_MAX**3 * b.binary_fraction
+    total = sum(m["truth"]["n_binaries"] for m in mocks.values())
+    assert total == sum(len(m["survey"]) for m in mocks.values())
+    assert abs(total - len(SEEDS) * mean) < 4 * math.sqrt(len(SEEDS) * mean)
+
+
+def test_detected_count_is_poisson_in_n_expected(mocks):
+    """Given the survey, n_detected ~ Poisson(n_expected): over the seeds, the total is within
+    4σ of the summed expectation (σ ≈ 14 for ~200 expected, so a 30% bias would fail)."""
+    n_det = sum(m["truth"]["n_detected"] for m in mocks.values())
+    n_exp = sum(m["truth"]["n_expected"] for m in mocks.values())
+    assert n_exp > 50
+    assert n_det == sum(len(m["detections"]) for m in mocks.values())
+    assert abs(n_det - n_exp) < 4 * math.sqrt(n_exp), (n_det, n_exp)
+
+
+def test_total_planets_is_poisson_in_eta_n_binaries(mocks):
+    """Each binary hosts Poisson(η) planets: Σ n_planets within 4σ of η Σ n_binaries."""
+    eta = mocks[SEEDS[0]]["truth"]["hyperparameters"]["eta"]
+    n_pl = sum(m["truth"]["n_planets"] for m in mocks.values())
+    mean = eta * sum(m["truth"]["n_binaries"] for m in mocks.values())
+    assert abs(n_pl - mean) < 4 * math.sqrt(mean), (n_pl, mean)
+
+
+def test_detected_planets_pass_the_selection(model, mocks):
+    """Every detected planet's true mass is ≥ its host's M_lim (recomputed from the survey
+    table with gaiacbp.selection.mass_limits) and its period k P_bin is within the mission."""
+    p, g = model.planets, model.gaia
+    for m in mocks.values():
+        st = m["survey"]
+        m_lim, acc = mass_limits((st["m1"] + st["m2"]).value, st["p_bin"].value,
+                                 st["distance"].value, st["sigma_m"].value,
+                                 np.asarray(st["n_meas"], dtype=float),
+                                 period_ratio=p.period_ratio, snr_threshold=g.snr_threshold,
+                                 duration_day=g.duration_day)
+        row = {h: i for i, h in enumerate(np.asarray(st["id"]).tolist())}
+        dets = m["truth"]["detections"]
+        assert len(dets) == m["truth"]["n_detected"]
+        for d in dets:
+            j = row[d["host_id"]]
+            assert d["mass_mj"] >= float(m_lim[j]) * (1 - 1e-12), d
+            assert bool(acc[j]), d
+            assert d["period_day"] == pytest.approx(p.period_ratio * st["p_bin"].value[j],
+                                                    rel=1e-12)
+            assert d["period_day"] <= g.duration_day
+            assert d["snr"] >= g.snr_threshold * (1 - 1e-9)
+            assert p.mass_min_mj <= d["mass_mj"] <= p.mass_cap_mj
+
+
+def test_measurements_scatter_as_stated(model, mocks):
+    """Measured masses: z = (M_obs − M) / σ(M), σ(M) = sqrt(σ_a² + (f M)²) with σ_a, f from
+    the table, is N(0, 1) (mean within 4 SE, sd within 20% over ~200 planets). The measured
+    Φ candidate nearest the true Φ is within 5 σ_o (Fisher offsets beyond 5σ: e^-12.5)."""
+    z, worst = [], 0.0
+    for m in mocks.values():
+        dt, truth = m["detections"], m["truth"]["detections"]
+        m_true = np.array([d["mass_mj"] for d in truth])
+        phi_true = np.deg2rad([d["phi_deg"] for d in truth])
+        m_obs, err = dt["mass"].value, dt["mass_err"].value
+        f = np.asarray(dt["mass_frac_err_sys"])
+        sig_a = np.sqrt(err**2 - (f * m_obs) ** 2)
+        z.extend((m_obs - m_true) / np.hypot(sig_a, f * m_true))
+        c1, c2 = (np.asarray(c) for c in mutual_inclination_candidates(
+            *(np.deg2rad(dt[k].value) for k in ("inc_bin", "node_bin", "inc_planet",
+                                                 "node_planet"))))
+        s_o = np.deg2rad(np.hypot(dt["inc_planet_err"].value, dt["inc_bin_err"].value))
+        off = np.minimum(np.abs(c1 - phi_true), np.abs(c2 - phi_true)) / s_o
+        worst = max(worst, float(off.max()))
+        # inclination errors: 10° at S/N = 20, ∝ 1/(S/N)
+        snr = np.asarray(dt["snr"])
+        np.testing.assert_allclose(dt["inc_planet_err"].value, 10.0 * 20.0 / snr, rtol=1e-12)
+    z = np.asarray(z)
+    assert abs(z.mean()) < 4 / math.sqrt(len(z))
+    assert 0.8 < z.std() < 1.2
+    assert worst < 5.0
+
+
+def test_written_files_are_readable(model, mocks, tmp_path):
+    m = mocks[SEEDS[0]]
+    paths = write_mock(m, tmp_path / "mock")
+    names = sorted(p.name for p in paths)
+    assert names == ["detections.ecsv", "survey.ecsv", "truth.json"]
+    assert all(p.is_file() for p in paths)
+    s = read_survey(tmp_path / "mock" / "survey.ecsv", model)
+    d, host = read_detections(tmp_path / "mock" / "detections.ecsv", s["id"])
+    assert len(s["id"]) == m["truth"]["n_binaries"]
+    assert len(host) == m["truth"]["n_detected"]
+    truth = json.loads((tmp_path / "mock" / "truth.json").read_text())
+    assert truth == json.loads(json.dumps(m["truth"]))
+    assert [s["id"][h] for h in host] == [t["host_id"] for t in truth["detections"]]
+    np.testing.assert_allclose(s["distance"], m["survey"]["distance"].value, rtol=1e-15)
+    np.testing.assert_allclose(d["mass"], m["detections"]["mass"].value, rtol=1e-15)
+
+
+def test_unresolved_nodes_modulo_180(model, mocks):
+    assert not model.mock.nodes_resolved
+    for m in mocks.values():
+        dt = m["detections"]
+        for k in ("node_bin", "node_planet"):
+            v = dt[k].value
+            assert np.all((v >= 0.0) & (v < 180.0)), k
+        assert not np.any(np.asarray(dt["nodes_resolved"]))
+    # the survey's own (true) binary nodes are not folded: they fill [0, 360)
+    assert np.max(mocks[SEEDS[0]]["survey"]["node_bin"].value) > 180.0
