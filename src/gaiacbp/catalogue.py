@@ -11,10 +11,9 @@ model's precision model; an optional ``vi`` column gives the colour term); optio
 the orbit angles ``inc_bin``, ``inc_bin_err``, ``node_bin``, ``inc_planet``, ``inc_planet_err``,
 ``node_planet`` [deg] with ``nodes_resolved`` (bool; false: each node is known modulo 180°).
 
-ECSV (default) or FITS, with units (CSV too: no units, columns in the units above). Refused, with a
-message naming file, row and column:
-missing columns, missing or wrong units, NaNs, non-positive masses, periods or distances, a
-host id absent from the survey, duplicate ids.
+ECSV (default) or FITS, with units (CSV too: no units, columns in the units above). Refused,
+with a message naming file, row and column: missing columns, missing or wrong units, NaNs,
+non-positive masses, periods or distances, a host id absent from the survey, duplicate ids.
 """
 
 from pathlib import Path
