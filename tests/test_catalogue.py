@@ -266,6 +266,8 @@ def test_fits_detections_in_solar_masses(tmp_path, model):
 
 
 def test_fits_ids_are_text(tmp_path, model):
+    """FITS returns text columns as bytes: ids must still read as 'A', not "b'A'", so that a
+    FITS detection list matches an ECSV survey."""
     s_fits = read_survey(write(survey_table(), tmp_path, "s.fits"), model)
     assert list(s_fits["id"]) == ["A", "B", "C", "D", "E"]
     s_ecsv = read_survey(write(survey_table(), tmp_path, "s.ecsv"), model)
@@ -277,15 +279,20 @@ def test_fits_ids_are_text(tmp_path, model):
 
 
 def test_fits_detections_round_trip(tmp_path, model):
-    ids_e = read_survey(write(survey_table(), tmp_path, "s.ecsv"), model)["id"]
-    ids_f = read_survey(write(survey_table(), tmp_path, "s.fits"), model)["id"]
-    a, _ = read_detections(write(detection_table(), tmp_path, "d.ecsv"), ids_e)
-    b, _ = read_detections(write(detection_table(), tmp_path, "d.fits"), ids_f)
+    """Detections in M_J written to FITS by gaiacbp.io.write_table (which must store the
+    masses in a unit FITS knows) read back equal (1e-12 relative), hosts included."""
+    ids = read_survey(write(survey_table(), tmp_path, "s.ecsv"), model)["id"]
+    a, host_a = read_detections(write(detection_table(), tmp_path, "d.ecsv"), ids)
+    b, host_b = read_detections(write(detection_table(), tmp_path, "d.fits"), ids)
+    np.testing.assert_array_equal(host_b, host_a)
+    np.testing.assert_array_equal(b["nodes_resolved"], a["nodes_resolved"])
     for k in ("mass", "mass_err", "period", "inc_planet", "node_planet"):
         np.testing.assert_allclose(b[k], a[k], rtol=1e-12, err_msg=k)
 
 
 def test_fits_detections_with_jupiter_mass_tunit(tmp_path, model):
+    """A FITS file written by another tool with TUNIT = 'jupiterMass' (astropy's generic
+    spelling, not a FITS unit) is read with its masses in M_J."""
     ids = read_survey(write(survey_table(), tmp_path, "s.fits"), model)["id"]
     t = detection_table()
     hdu_cols = []
@@ -335,6 +342,8 @@ def test_sigma_m_from_gmag_ecsv(tmp_path, model):
 
 
 def test_sigma_m_from_gmag_csv(tmp_path, model):
+    """A CSV survey (no units: columns in the declared units, as gaiacbp.io documents) with
+    G but no σ_m: σ_m from the precision model."""
     t = survey_table()
     del t["sigma_m"]
     s = read_survey(write(t, tmp_path, "s.csv"), model)

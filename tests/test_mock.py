@@ -82,7 +82,8 @@ def test_detected_count_is_poisson_in_n_expected(mocks):
 
 
 def test_total_planets_is_poisson_in_eta_n_binaries(mocks):
-    """Each binary hosts Poisson(η) planets: Σ n_planets within 4σ of η Σ n_binaries."""
+    """Each binary hosts Poisson(η) planets: Σ n_planets within 4σ of η Σ n_binaries (the
+    survey's padding rows must not host planets: they once doubled the count)."""
     eta = mocks[SEEDS[0]]["truth"]["hyperparameters"]["eta"]
     n_pl = sum(m["truth"]["n_planets"] for m in mocks.values())
     mean = eta * sum(m["truth"]["n_binaries"] for m in mocks.values())
