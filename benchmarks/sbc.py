@@ -34,14 +34,21 @@ def main(argv=None):
     ap.add_argument("--samples", type=int, default=500)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="sbc.json")
+    ap.add_argument("--resume", action="store_true",
+                    help="keep the replicates already in --out and run the rest")
     args = ap.parse_args(argv)
     model = load_model(args.model, [f"mock.r_max_pc={args.r_max}"])
     keys = jax.random.split(jax.random.key(args.seed), args.replicates)
     mcmc = make_mcmc(model, chains=args.chains, warmup=args.warmup, samples=args.samples,
                      progress_bar=False)
     results = []
+    if args.resume and os.path.exists(args.out):
+        with open(args.out) as f:
+            results = json.load(f)["replicates"]
     t0 = time.perf_counter()
     for i, k in enumerate(tqdm(keys, desc="SBC", file=sys.stderr)):
+        if i < len(results):  # replicate i uses key i: resuming reproduces the same campaign
+            continue
         results.append(run_replicate(k, model, mcmc))
         if (i + 1) % 10 == 0 or i + 1 == len(keys):
             summary = summarize_sbc(results)
