@@ -120,7 +120,8 @@ def make_mcmc(model: ModelConfig, *, chains, warmup, samples, progress_bar=True)
     ``--xla_force_host_platform_device_count`` CPU devices before JAX starts), with NumPyro's
     progress bar; otherwise they are vectorised on one device, without a per-iteration
     progress bar (which would slow a vectorised run several-fold). Model arguments are traced
-    (``jit_model_args``), so one object refits data sets of the same shapes without compiling.
+    (``jit_model_args``); note that NumPyro still retraces its sampling loop on each ``run``
+    without a progress bar (~7–10 s per run).
     """
     sm = model.sampler
     parallel = jax.local_device_count() >= chains
@@ -138,6 +139,7 @@ def run_nuts(key, mcmc: MCMC, data) -> MCMC:
     if mcmc.progress_bar is False and mcmc.chain_method == "vectorized" and sys.stderr.isatty():
         print(f"running {mcmc.num_chains} vectorised chains ...", file=sys.stderr)
     mcmc.run(key, data, extra_fields=("num_steps", "diverging"))
+    jax.block_until_ready(mcmc.get_samples())  # results arrive asynchronously: wait for them
     return mcmc
 
 
