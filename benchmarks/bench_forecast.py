@@ -40,50 +40,14 @@ import argparse  # noqa: E402
 import json  # noqa: E402
 import os  # noqa: E402
 import platform  # noqa: E402
-import resource  # noqa: E402
-import statistics  # noqa: E402
-import subprocess  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
+from _harness import block, peak_rss_mb, rss_mb, run_worker, time_calls  # noqa: E402
 
 DEFAULT_SIZES = (10_000, 100_000, 1_000_000)
-
-
-# --------------------------------------------------------------------------- memory helpers
-def _rss_mb() -> float:
-    """Current resident set [MB] (Linux /proc; falls back to the peak elsewhere)."""
-    try:
-        with open("/proc/self/statm") as fh:
-            pages = int(fh.read().split()[1])
-        return pages * os.sysconf("SC_PAGE_SIZE") / 2**20
-    except (OSError, ValueError):
-        return _peak_rss_mb()
-
-
-def _peak_rss_mb() -> float:
-    """Peak resident set of this process [MB] (ru_maxrss is in kB on Linux, bytes on macOS)."""
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    return peak / 2**20 if sys.platform == "darwin" else peak / 2**10
-
-
-def _block(x):
-    return jax.tree_util.tree_map(lambda a: a.block_until_ready(), x)
-
-
-def _time_calls(fn, repeats: int) -> tuple[float, float, list[float]]:
-    """(first-call seconds, median seconds of the next ``repeats`` calls, all those times)."""
-    t0 = time.perf_counter()
-    _block(fn())
-    first = time.perf_counter() - t0
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        _block(fn())
-        times.append(time.perf_counter() - t0)
-    return first, statistics.median(times), times
 
 
 # --------------------------------------------------------------------------- worker cases
@@ -91,7 +55,7 @@ def bench_fiducial(repeats: int) -> list[dict]:
     from gaiacbp.config import load_model
     from gaiacbp.forecast import run_forecast
 
-    base = _rss_mb()
+    base = rss_mb()
     model = load_model()
     out = {}
 
@@ -99,7 +63,7 @@ def bench_fiducial(repeats: int) -> list[dict]:
         out["fc"] = run_forecast(model)
         return jnp.asarray(out["fc"].total_detected)
 
-    first, med, times = _time_calls(call, repeats)
+    first, med, times = time_calls(call, repeats)
     fc = out["fc"]
     return [{
         "case": "fiducial run_forecast",
@@ -107,8 +71,8 @@ def bench_fiducial(repeats: int) -> list[dict]:
         "compile_s": first,
         "eval_s": med,
         "eval_min_s": min(times),
-        "peak_rss_mb": _peak_rss_mb(),
-        "delta_rss_mb": _peak_rss_mb() - base,
+        "peak_rss_mb": peak_rss_mb(),
+        "delta_rss_mb": peak_rss_mb() - base,
         "value": fc.total_detected,
         "note": f"N_det = {fc.total_detected:.1f} ± {fc.total_detected_mc_err:.1f}",
     }]
@@ -129,7 +93,7 @@ def bench_survey(n: int, repeats: int, seed: int = 0) -> list[dict]:
         survey_mass_limits,
     )
 
-    base = _rss_mb()
+    base = rss_mb()
     model = load_model()
     g, p = model.gaia, model.planets
     rows = []
@@ -142,11 +106,11 @@ def bench_survey(n: int, repeats: int, seed: int = 0) -> list[dict]:
     sig = survey_sigma_m(bins["abs_g"] + distance_modulus(dist), bins["vi"], g)
     survey = Survey(m_bin=bins["m1"] + bins["m2"], p_bin=bins["p_bin"], distance=dist,
                     sigma_m=sig, n_meas=jnp.full(n, float(g.n_meas)))
-    survey = _block(survey)
+    survey = block(survey)
     del bins
     t_draw = time.perf_counter() - t0
     rows.append({"case": "draw survey (eager)", "n": n, "compile_s": t_draw, "eval_s": None,
-                 "peak_rss_mb": _peak_rss_mb(), "delta_rss_mb": _peak_rss_mb() - base,
+                 "peak_rss_mb": peak_rss_mb(), "delta_rss_mb": peak_rss_mb() - base,
                  "note": "draw_binaries + draw_distances + survey_sigma_m, op by op"})
     # M_max is a free parameter here, so it must not be a fixed edge of the grid
     edges = mass_grid(p.mass_min_mj, p.mass_cap_mj)
@@ -158,10 +122,10 @@ def bench_survey(n: int, repeats: int, seed: int = 0) -> list[dict]:
         m_lim, acc = survey_mass_limits(s, period_ratio=k, **kw)
         return compress(m_lim, acc, edges)
 
-    first, med, _ = _time_calls(lambda: compress_survey(survey, p.period_ratio), repeats)
+    first, med, _ = time_calls(lambda: compress_survey(survey, p.period_ratio), repeats)
     cs = compress_survey(survey, p.period_ratio)
     rows.append({"case": "compress (M_lim + bins)", "n": n, "compile_s": first, "eval_s": med,
-                 "peak_rss_mb": _peak_rss_mb(), "delta_rss_mb": _peak_rss_mb() - base,
+                 "peak_rss_mb": peak_rss_mb(), "delta_rss_mb": peak_rss_mb() - base,
                  "note": f"{edges.shape[0] - 1} ln-mass bins, {cs.moments.shape[-1]} moments"})
 
     # -- expected yield + gradient wrt (eta, a, M_max) on the compressed survey
@@ -172,10 +136,10 @@ def bench_survey(n: int, repeats: int, seed: int = 0) -> list[dict]:
 
     vg = jax.jit(jax.value_and_grad(n_exp))
     theta = jnp.array([p.occurrence, p.mass_slope, p.mass_max_mj])
-    first, med, _ = _time_calls(lambda: vg(theta, cs), repeats)
+    first, med, _ = time_calls(lambda: vg(theta, cs), repeats)
     val, grad = vg(theta, cs)
     rows.append({"case": "yield+grad (compressed)", "n": n, "compile_s": first, "eval_s": med,
-                 "peak_rss_mb": _peak_rss_mb(), "delta_rss_mb": _peak_rss_mb() - base,
+                 "peak_rss_mb": peak_rss_mb(), "delta_rss_mb": peak_rss_mb() - base,
                  "value": float(val), "grad": [float(x) for x in grad],
                  "note": f"N_exp = {float(val):.2f}; d/d(eta, a, M_max) = "
                          + ", ".join(f"{float(x):.3g}" for x in grad)})
@@ -188,24 +152,16 @@ def bench_survey(n: int, repeats: int, seed: int = 0) -> list[dict]:
 
     vgk = jax.jit(jax.value_and_grad(n_exp_k))
     k0 = jnp.asarray(p.period_ratio)
-    first, med, _ = _time_calls(lambda: vgk(k0, survey), repeats)
+    first, med, _ = time_calls(lambda: vgk(k0, survey), repeats)
     val_k, grad_k = vgk(k0, survey)
     rows.append({"case": "yield+grad (recompress)", "n": n, "compile_s": first, "eval_s": med,
-                 "peak_rss_mb": _peak_rss_mb(), "delta_rss_mb": _peak_rss_mb() - base,
+                 "peak_rss_mb": peak_rss_mb(), "delta_rss_mb": peak_rss_mb() - base,
                  "value": float(val_k), "grad": [float(grad_k)],
                  "note": f"N_exp = {float(val_k):.2f}; dN/dk = {float(grad_k):.3g}"})
     return rows
 
 
 # --------------------------------------------------------------------------- driver
-def _run_worker(args: list[str]) -> list[dict]:
-    cmd = [sys.executable, os.path.abspath(__file__), *args]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode != 0:
-        sys.stderr.write(proc.stderr)
-        raise SystemExit(f"benchmark worker {' '.join(args)} failed (exit {proc.returncode})")
-    return json.loads(proc.stdout.strip().splitlines()[-1])
-
 
 def _fmt_table(rows: list[dict]) -> str:
     head = ("case", "N", "compile [s]", "per eval [ms]", "peak RSS [MB]", "ΔRSS [MB]", "")
@@ -271,7 +227,7 @@ def main(argv=None) -> None:
                                                                  for n in args.sizes]
     for job in jobs:
         print(f"  running {' '.join(job)} ...", file=sys.stderr, flush=True)
-        rows += _run_worker([*job, "--repeats", str(args.repeats)])
+        rows += run_worker(__file__, [*job, "--repeats", str(args.repeats)])
     print(_fmt_table(rows))
     if args.json:
         payload = json.dumps({"machine": machine, "repeats": args.repeats, "results": rows},

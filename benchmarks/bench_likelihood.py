@@ -53,14 +53,12 @@ import argparse  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
 import platform  # noqa: E402
-import resource  # noqa: E402
-import statistics  # noqa: E402
-import subprocess  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
+from _harness import block, peak_rss_mb, rss_mb, run_worker, time_calls  # noqa: E402
 
 DEFAULT_SIZES = (10_000, 100_000, 1_000_000)
 DEFAULT_COUNTS = (50, 200, 500, 2000)
@@ -72,39 +70,8 @@ CHAIN_DEVICES = 4  # XLA CPU devices requested above
 
 
 # --------------------------------------------------------------------------- helpers
-def _rss_mb() -> float:
-    """Current resident set [MB] (Linux /proc; falls back to the peak elsewhere)."""
-    try:
-        with open("/proc/self/statm") as fh:
-            pages = int(fh.read().split()[1])
-        return pages * os.sysconf("SC_PAGE_SIZE") / 2**20
-    except (OSError, ValueError):
-        return _peak_rss_mb()
 
 
-def _peak_rss_mb() -> float:
-    """Peak resident set of this process [MB] (ru_maxrss is in kB on Linux, bytes on macOS)."""
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    return peak / 2**20 if sys.platform == "darwin" else peak / 2**10
-
-
-def _block(x):
-    """Wait for every JAX array in ``x`` (other leaves, e.g. NumPy arrays, are ready)."""
-    return jax.tree_util.tree_map(
-        lambda a: a.block_until_ready() if hasattr(a, "block_until_ready") else a, x)
-
-
-def _time_calls(fn, repeats: int) -> tuple[float, float, list[float]]:
-    """(first-call seconds, median seconds of the next ``repeats`` calls, all those times)."""
-    t0 = time.perf_counter()
-    _block(fn())
-    first = time.perf_counter() - t0
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        _block(fn())
-        times.append(time.perf_counter() - t0)
-    return first, statistics.median(times), times
 
 
 class _CompileClock:
@@ -173,7 +140,7 @@ def _rehosted_data(n_survey: int, n_det: int, model, pool):
     d_cols = {k: np.asarray(v)[:n_det] for k, v in d_pool.items()}
     t0 = time.perf_counter()
     data = prepare_data(survey_of(arrays), np.arange(n_det), d_cols, model)
-    _block(data)
+    block(data)
     return data, t_draw, time.perf_counter() - t0
 
 
@@ -183,14 +150,14 @@ def bench_likelihood(n_survey: int, n_det: int, repeats: int, sweep: str) -> lis
 
     from gaiacbp.likelihood import fiducial_params, fixed_population, log_likelihood
 
-    base = _rss_mb()
+    base = rss_mb()
     model = _inference_model(["mock.r_max_pc=200"])
     pool = _detection_pool(model)
     data, t_draw, t_prep = _rehosted_data(n_survey, n_det, model, pool)
     fixed = fixed_population(model)
     params = {k: jnp.asarray(v) for k, v in fiducial_params(model).items()}
     vg = jax.jit(jax.value_and_grad(lambda th, d: log_likelihood(th, d, fixed), has_aux=True))
-    first, med, times = _time_calls(lambda: vg(params, data), repeats)
+    first, med, times = time_calls(lambda: vg(params, data), repeats)
     (log_l, n_exp), grad = vg(params, data)
     note = (f"ln L = {float(log_l):.2f}, N_exp = {float(n_exp):.1f}; "
             f"prepare_data {t_prep:.2f} s, draw survey {t_draw:.2f} s")
@@ -203,8 +170,8 @@ def bench_likelihood(n_survey: int, n_det: int, repeats: int, sweep: str) -> lis
         "eval_min_s": min(times),
         "prepare_s": t_prep,
         "draw_survey_s": t_draw,
-        "peak_rss_mb": _peak_rss_mb(),
-        "delta_rss_mb": _peak_rss_mb() - base,
+        "peak_rss_mb": peak_rss_mb(),
+        "delta_rss_mb": peak_rss_mb() - base,
         "log_l": float(log_l),
         "n_exp": float(n_exp),
         "grad": {k: float(v) for k, v in grad.items()},
@@ -220,7 +187,7 @@ def _timed_phase(fn, phases: dict, name: str, clock: "_CompileClock"):
         c0 = clock.seconds
         t0 = time.perf_counter()
         out = fn(*args, **kwargs)
-        _block(out.get_samples() if hasattr(out, "get_samples") else out)
+        block(out.get_samples() if hasattr(out, "get_samples") else out)
         ph = phases.setdefault(name, {"wall_s": 0.0, "compile_s": 0.0})
         ph["wall_s"] += time.perf_counter() - t0
         ph["compile_s"] += clock.seconds - c0
@@ -234,7 +201,7 @@ def bench_fit(seed: int = 0) -> list[dict]:
     from gaiacbp.fit import fit_catalogue, health_warnings, summarize
     from gaiacbp.mock import draw_mock, write_mock
 
-    base = _rss_mb()
+    base = rss_mb()
     clock = _CompileClock()
     model = _inference_model(["mock.r_max_pc=200"])
     mock = draw_mock(model, jax.random.key(seed))
@@ -282,8 +249,8 @@ def bench_fit(seed: int = 0) -> list[dict]:
         "divergences": res.divergences,
         "r_hat_max": r_hat,
         "warnings": warnings,
-        "peak_rss_mb": _peak_rss_mb(),
-        "delta_rss_mb": _peak_rss_mb() - base,
+        "peak_rss_mb": peak_rss_mb(),
+        "delta_rss_mb": peak_rss_mb() - base,
         "note": (f"fit_catalogue {total:.1f} s, of which NUTS {nuts['wall_s']:.1f} s; "
                  f"{res.num_steps_mean:.1f} steps/iter, {res.divergences} divergences, max "
                  f"R-hat {r_hat:.3f}; min bulk ESS {ess[worst]:.0f} ({worst})"),
@@ -291,14 +258,6 @@ def bench_fit(seed: int = 0) -> list[dict]:
 
 
 # --------------------------------------------------------------------------- driver
-def _run_worker(args: list[str]) -> list[dict]:
-    cmd = [sys.executable, os.path.abspath(__file__), *args]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode != 0:
-        sys.stderr.write(proc.stderr)
-        raise SystemExit(f"benchmark worker {' '.join(args)} failed (exit {proc.returncode})")
-    return json.loads(proc.stdout.strip().splitlines()[-1])
-
 
 def _fmt_table(rows: list[dict]) -> str:
     head = ("case", "survey N", "detections", "compile [s]", "per eval [ms]", "peak RSS [MB]",
@@ -405,7 +364,7 @@ def main(argv=None) -> None:
     rows: list[dict] = []
     for job in jobs:
         print(f"  running {' '.join(job)} ...", file=sys.stderr, flush=True)
-        rows += _run_worker([*job, "--repeats", str(args.repeats)])
+        rows += run_worker(__file__, [*job, "--repeats", str(args.repeats)])
     like = [r for r in rows if r["eval_s"] is not None]
     fits = [r for r in rows if r["eval_s"] is None]
     if like:

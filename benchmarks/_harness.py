@@ -1,0 +1,56 @@
+"""Shared pieces of the benchmark scripts: memory readings, timing, subprocess workers."""
+
+import json
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import time
+
+import jax
+
+
+def rss_mb() -> float:
+    """Current resident set [MB] (Linux /proc; falls back to the peak elsewhere)."""
+    try:
+        with open("/proc/self/statm") as fh:
+            pages = int(fh.read().split()[1])
+        return pages * os.sysconf("SC_PAGE_SIZE") / 2**20
+    except (OSError, ValueError):
+        return peak_rss_mb()
+
+
+def peak_rss_mb() -> float:
+    """Peak resident set of this process [MB] (ru_maxrss is in kB on Linux, bytes on macOS)."""
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak / 2**20 if sys.platform == "darwin" else peak / 2**10
+
+
+def block(x):
+    """Wait for every JAX array in ``x`` (other leaves, e.g. NumPy arrays, are ready)."""
+    return jax.tree_util.tree_map(
+        lambda a: a.block_until_ready() if hasattr(a, "block_until_ready") else a, x)
+
+
+def time_calls(fn, repeats: int) -> tuple[float, float, list[float]]:
+    """(first-call seconds, median seconds of the next ``repeats`` calls, all those times)."""
+    t0 = time.perf_counter()
+    block(fn())
+    first = time.perf_counter() - t0
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        block(fn())
+        times.append(time.perf_counter() - t0)
+    return first, statistics.median(times), times
+
+
+def run_worker(script: str, args: list[str]) -> list[dict]:
+    """Run ``script`` with ``args`` in a fresh Python process; its last stdout line is JSON."""
+    cmd = [sys.executable, os.path.abspath(script), *args]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        sys.stderr.write(proc.stderr)
+        raise SystemExit(f"benchmark worker {' '.join(args)} failed (exit {proc.returncode})")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
