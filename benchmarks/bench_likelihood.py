@@ -17,8 +17,9 @@ Measures, each case in a fresh Python subprocess so that its peak resident memor
   (``models/inference/default.toml``, seed 0), 4 chains × 1000 warm-up / 1000 draws, chains in
   parallel on 4 XLA CPU devices as in ``gaiacbp fit`` (``XLA_FLAGS`` is set at the top of this
   file, before JAX starts). Reported: the wall time of the whole ``fit_catalogue`` call and
-  its parts — NUTS and the posterior predictive are timed by wrapping ``gaiacbp.fit.run_nuts``
-  and ``gaiacbp.fit.posterior_predictive`` (in this worker process only) with timers that wait
+  its parts — NUTS and the posterior predictive are timed by wrapping
+  ``gaiacbp.sampler.NutsSampler.run`` and ``gaiacbp.fit.posterior_predictive`` (in this worker
+  process only) with timers that wait
   for their results, and XLA compile time comes from ``jax.monitoring`` —, bulk ESS per
   hyperparameter and per second (of NUTS, and of the whole call), mean leapfrog steps per
   iteration, divergences and the largest R-hat.
@@ -187,7 +188,7 @@ def _timed_phase(fn, phases: dict, name: str, clock: "_CompileClock"):
         c0 = clock.seconds
         t0 = time.perf_counter()
         out = fn(*args, **kwargs)
-        block(out.get_samples() if hasattr(out, "get_samples") else out)
+        block(out.samples if hasattr(out, "samples") else out)
         ph = phases.setdefault(name, {"wall_s": 0.0, "compile_s": 0.0})
         ph["wall_s"] += time.perf_counter() - t0
         ph["compile_s"] += clock.seconds - c0
@@ -198,6 +199,7 @@ def _timed_phase(fn, phases: dict, name: str, clock: "_CompileClock"):
 
 def bench_fit(seed: int = 0) -> list[dict]:
     import gaiacbp.fit as fit_module
+    from gaiacbp.sampler import NutsSampler
     from gaiacbp.fit import fit_catalogue, health_warnings, summarize
     from gaiacbp.mock import draw_mock, write_mock
 
@@ -208,7 +210,7 @@ def bench_fit(seed: int = 0) -> list[dict]:
     # instrumentation (this process only): time fit_catalogue's NUTS run and its posterior
     # predictive separately, waiting for their results
     phases: dict = {}
-    fit_module.run_nuts = _timed_phase(fit_module.run_nuts, phases, "nuts", clock)
+    NutsSampler.run = _timed_phase(NutsSampler.run, phases, "nuts", clock)
     fit_module.posterior_predictive = _timed_phase(fit_module.posterior_predictive, phases,
                                                    "posterior_predictive", clock)
     with tempfile.TemporaryDirectory(prefix="gaiacbp-bench-") as tmp:

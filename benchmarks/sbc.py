@@ -20,7 +20,7 @@ jax.config.update("jax_enable_x64", True)
 from tqdm import tqdm  # noqa: E402
 
 from gaiacbp.config import load_model, models_dir  # noqa: E402
-from gaiacbp.fit import make_mcmc  # noqa: E402
+from gaiacbp.sampler import NutsSampler  # noqa: E402
 from gaiacbp.sbc import run_replicate, summarize_sbc  # noqa: E402
 
 
@@ -39,8 +39,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     model = load_model(args.model, [f"mock.r_max_pc={args.r_max}"])
     keys = jax.random.split(jax.random.key(args.seed), args.replicates)
-    mcmc = make_mcmc(model, chains=args.chains, warmup=args.warmup, samples=args.samples,
-                     progress_bar=False)
+    sampler = NutsSampler(model, chains=args.chains, warmup=args.warmup, samples=args.samples)
     results = []
     if args.resume and os.path.exists(args.out):
         with open(args.out) as f:
@@ -49,7 +48,7 @@ def main(argv=None):
     for i, k in enumerate(tqdm(keys, desc="SBC", file=sys.stderr)):
         if i < len(results):  # replicate i uses key i: resuming reproduces the same campaign
             continue
-        results.append(run_replicate(k, model, mcmc))
+        results.append(run_replicate(k, model, sampler))
         if (i + 1) % 10 == 0 or i + 1 == len(keys):
             summary = summarize_sbc(results)
             summary["wall_s"] = time.perf_counter() - t0

@@ -1,7 +1,7 @@
 """Fitting a detection list: NUTS on the population model, InferenceData, summary, plots.
 
 :func:`fit_catalogue` reads and validates the survey and detections, compresses the survey,
-runs NUTS (NumPyro, chains vectorised on one device) and returns an ArviZ ``InferenceData``
+runs NUTS (:class:`gaiacbp.sampler.NutsSampler`) and returns an ArviZ ``InferenceData``
 with the groups posterior, sample_stats, prior, prior_predictive, posterior_predictive and
 observed_data. :func:`summarize` gives mean, sd, 90% interval (5% and 95% quantiles), R-hat and
 bulk ESS per sampled hyperparameter, and :func:`health_warnings` the convergence guards
@@ -10,23 +10,15 @@ bulk ESS per sampled hyperparameter, and :func:`health_warnings` the convergence
 
 import sys
 from dataclasses import dataclass
-from functools import partial
 
 import arviz as az
 import jax
 import jax.numpy as jnp
 import numpy as np
-from numpyro.infer import MCMC, NUTS
 
 from .catalogue import read_detections, read_survey
 from .config import ModelConfig
-from .likelihood import (
-    fixed_population,
-    population_model,
-    prepare_data,
-    resolve_priors,
-    survey_arrays,
-)
+from .likelihood import prepare_data, resolve_priors, survey_arrays
 from .predictive import (
     batched_expected_yield,
     catalogue_statistics,
@@ -34,6 +26,7 @@ from .predictive import (
     posterior_predictive,
     sample_prior,
 )
+from .sampler import NutsSampler
 
 RHAT_MAX = 1.01
 ESS_MIN = 400
@@ -56,8 +49,6 @@ def fit_catalogue(detections_path, survey_path, model: ModelConfig, *, chains=No
                   warmup=None, samples=None, seed=0, progress_bar=True,
                   predictive_draws=None) -> FitResult:
     """Fit the population model to a detection list; see the module docstring."""
-    import time
-
     sm = model.sampler
     chains = chains or sm.chains
     warmup = warmup or sm.warmup
@@ -69,12 +60,8 @@ def fit_catalogue(detections_path, survey_path, model: ModelConfig, *, chains=No
     data = prepare_data(survey, host, d_cols, model, where=str(detections_path))
     names = sampled_names(model)
     k_run, k_prior, k_pp, k_ppc = jax.random.split(jax.random.key(seed), 4)
-    t0 = time.perf_counter()
-    mcmc = run_nuts(k_run, make_mcmc(model, chains=chains, warmup=warmup, samples=samples,
-                                     progress_bar=progress_bar), data)
-    wall = time.perf_counter() - t0
-    extra = mcmc.get_extra_fields(group_by_chain=True)
-    idata = az.from_numpyro(mcmc, log_likelihood=False)
+    run = NutsSampler(model, chains=chains, warmup=warmup, samples=samples).run(
+        k_run, data, progress=progress_bar)
 
     # prior and prior predictive (counts) on the observed survey
     prior = sample_prior(k_prior, model, n_pred)
@@ -83,7 +70,7 @@ def fit_catalogue(detections_path, survey_path, model: ModelConfig, *, chains=No
                   "n_detected": np.asarray(jax.random.poisson(k_pp, jnp.asarray(n_exp_prior)))}
 
     # posterior predictive: replicated catalogues at thinned posterior draws
-    post = {k: np.asarray(v).reshape(-1) for k, v in mcmc.get_samples().items()}
+    post = {k: v.reshape(-1) for k, v in run.samples.items()}
     total = len(post["eta"])
     pick = np.linspace(0, total - 1, min(n_pred, total)).astype(int)
     draws = {k: post[k][pick] for k in post}
@@ -99,48 +86,18 @@ def fit_catalogue(detections_path, survey_path, model: ModelConfig, *, chains=No
     centres = {f"{k}_bin": np.sqrt(e[1:] * e[:-1]) if k != "phi" else 0.5 * (e[1:] + e[:-1])
                for k, e in edges.items()}
     dims = {"hist_mass": ["mass_bin"], "hist_period": ["period_bin"], "hist_phi": ["phi_bin"]}
-    idata.extend(az.from_dict(
+    idata = az.from_dict(
+        posterior=run.samples,
+        sample_stats=run.stats,
         prior=with_chain({k: prior[k] for k in names}),
         prior_predictive=with_chain(prior_pred),
         posterior_predictive=with_chain(ppc),
         observed_data=observed,
         coords=centres, dims=dims,
-    ), join="right")  # replaces from_numpyro's observed_data (the likelihood factor)
-    idata.posterior.attrs["model"] = model.source
-    idata.posterior.attrs["survey"] = str(survey_path)
-    idata.posterior.attrs["detections"] = str(detections_path)
-    return FitResult(idata, names, float(np.mean(extra["num_steps"])),
-                     int(np.sum(extra["diverging"])), wall)
-
-
-def make_mcmc(model: ModelConfig, *, chains, warmup, samples, progress_bar=True) -> MCMC:
-    """An MCMC (NUTS) object for ``model``'s population model with data as its only argument.
-
-    Chains run in parallel when JAX has a device per chain (the CLI asks for
-    ``--xla_force_host_platform_device_count`` CPU devices before JAX starts), with NumPyro's
-    progress bar; otherwise they are vectorised on one device, without a per-iteration
-    progress bar (which would slow a vectorised run several-fold). Model arguments are traced
-    (``jit_model_args``); note that NumPyro still retraces its sampling loop on each ``run``
-    without a progress bar (~7–10 s per run).
-    """
-    sm = model.sampler
-    parallel = jax.local_device_count() >= chains
-    kernel = NUTS(partial(population_model, fixed=fixed_population(model),
-                          priors=resolve_priors(model)),
-                  dense_mass=sm.dense_mass, target_accept_prob=sm.target_accept,
-                  max_tree_depth=sm.max_tree_depth)
-    return MCMC(kernel, num_warmup=warmup, num_samples=samples, num_chains=chains,
-                chain_method="parallel" if parallel else "vectorized",
-                progress_bar=progress_bar and parallel, jit_model_args=True)
-
-
-def run_nuts(key, mcmc: MCMC, data) -> MCMC:
-    """Run ``mcmc`` (from :func:`make_mcmc`) on prepared data; returns it."""
-    if mcmc.progress_bar is False and mcmc.chain_method == "vectorized" and sys.stderr.isatty():
-        print(f"running {mcmc.num_chains} vectorised chains ...", file=sys.stderr)
-    mcmc.run(key, data, extra_fields=("num_steps", "diverging"))
-    jax.block_until_ready(mcmc.get_samples())  # results arrive asynchronously: wait for them
-    return mcmc
+        attrs={"model": model.source, "survey": str(survey_path),
+               "detections": str(detections_path), "inference_library": "numpyro"},
+    )
+    return FitResult(idata, names, run.num_steps_mean, run.divergences, run.wall_s)
 
 
 def _survey_angle(cols: dict, name: str, key) -> np.ndarray:
@@ -195,4 +152,4 @@ def print_summary(summary: dict, result: FitResult, file=sys.stdout) -> None:
 
 
 __all__ = ["ESS_MIN", "RHAT_MAX", "FitResult", "fit_catalogue", "health_warnings",
-           "make_mcmc", "print_summary", "run_nuts", "sampled_names", "summarize"]
+           "print_summary", "sampled_names", "summarize"]

@@ -177,16 +177,18 @@ def _measure_core(key, m_bin, distance, sigma_m, n_meas, mass, period, normal, b
     sig_n = mk.incl_err_deg_at_snr20 * 20.0 / s_n
     n_obs = sample_fisher_about(k_n, normal, kappa_from_sigma_deg(sig_n))
     zb_obs = sample_fisher_about(k_b, bnormal, kappa_from_sigma_deg(mk.binary_incl_err_deg))
-    inc_p, node_p = normal_angles(n_obs)
-    inc_b, node_b = normal_angles(zb_obs)
+    inc_p, node_p = (jnp.rad2deg(x) for x in normal_angles(n_obs))
+    inc_b, node_b = (jnp.rad2deg(x) for x in normal_angles(zb_obs))
+    if not mk.nodes_resolved:  # astrometry alone: each node known modulo 180°
+        node_p, node_b = jnp.mod(node_p, 180.0), jnp.mod(node_b, 180.0)
     shape = mass.shape
     return {
         "mass": m_obs, "mass_err": jnp.hypot(err_abs, f_sys * m_obs),
         "mass_frac_err_sys": jnp.full(shape, f_sys),
         "period": period + p_err * jax.random.normal(k_p, shape), "period_err": p_err,
-        "inc_bin": jnp.rad2deg(inc_b), "inc_bin_err": jnp.full(shape, mk.binary_incl_err_deg),
-        "node_bin": jnp.rad2deg(node_b), "inc_planet": jnp.rad2deg(inc_p),
-        "inc_planet_err": sig_n, "node_planet": jnp.rad2deg(node_p), "snr": s_n,
+        "inc_bin": inc_b, "inc_bin_err": jnp.full(shape, mk.binary_incl_err_deg),
+        "node_bin": node_b, "inc_planet": inc_p,
+        "inc_planet_err": sig_n, "node_planet": node_p, "snr": s_n,
     }
 
 
@@ -212,11 +214,54 @@ def measure(key, planets: dict, survey: Survey, model: ModelConfig) -> dict:
     order = ("mass", "mass_err", "mass_frac_err_sys", "period", "period_err", "inc_bin",
              "inc_bin_err", "node_bin", "inc_planet", "inc_planet_err", "node_planet", "snr")
     out = {k: np.asarray(out[k])[:nd] for k in order}
-    if not model.mock.nodes_resolved:
-        out["node_planet"] = np.mod(out["node_planet"], 180.0)
-        out["node_bin"] = np.mod(out["node_bin"], 180.0)
     out["nodes_resolved"] = np.full(nd, model.mock.nodes_resolved)
     return out
+
+
+def padded_survey(survey: Survey, arrays: dict, model: ModelConfig, m_lim=None,
+                  acc=None) -> dict:
+    """The survey's per-binary arrays padded to a multiple of SURVEY_PAD rows (padding rows are
+    inaccessible), for :func:`replicate`."""
+    if m_lim is None:
+        m_lim, acc = mass_limits_padded(survey, model)
+    n = len(m_lim)
+    n_sv = _pad(n, SURVEY_PAD)
+    cols = {"m_lim": (m_lim, 1.0), "acc": (acc, False), "valid": (np.ones(n, bool), False),
+            "inc_bin": (arrays["inc_bin"], 0.0), "node_bin": (arrays["node_bin"], 0.0),
+            "m_bin": (survey.m_bin, 1.0), "distance": (survey.distance, 1.0),
+            "sigma_m": (survey.sigma_m, 1.0), "n_meas": (survey.n_meas, 1.0),
+            "p_bin": (survey.p_bin, 1.0)}
+    return {k: jnp.asarray(pad_rows(v, n_sv, fill)) for k, (v, fill) in cols.items()}
+
+
+def _replicate_keys(key):
+    return jax.random.split(key, 3)
+
+
+def detected_total(key, params: dict, sv: dict, model: ModelConfig):
+    """The number of detected planets :func:`replicate` draws with the same key (jittable)."""
+    mf = mass_function(params, fixed_population(model))
+    n_det, _ = _detected_counts(_replicate_keys(key)[0], params["eta"], mf, sv["m_lim"],
+                                sv["acc"], sv["valid"])
+    return jnp.sum(n_det)
+
+
+def replicate(key, params: dict, sv: dict, *, model: ModelConfig, n_pad: int):
+    """One mock detection list on a padded survey (:func:`padded_survey`), jittable and
+    vmappable: drawn by the same functions as :func:`draw_detected` and :func:`measure`, with
+    ``n_pad`` rows (≥ :func:`detected_total`) and a mask of the real ones. Returns (columns, mask)."""
+    p = model.planets
+    k_c, k_p, k_m = _replicate_keys(key)
+    mf = mass_function(params, fixed_population(model))
+    n_det, _ = _detected_counts(k_c, params["eta"], mf, sv["m_lim"], sv["acc"], sv["valid"])
+    host, mass, n_p, z_b = _detected_planets(
+        k_p, n_det, mf, params["sigma_phi_deg"], p.isotropic_fraction, sv["m_lim"],
+        sv["inc_bin"], sv["node_bin"], n_pad=n_pad)
+    obs = _measure_core(k_m, sv["m_bin"][host], sv["distance"][host], sv["sigma_m"][host],
+                        sv["n_meas"][host], mass, p.period_ratio * sv["p_bin"][host], n_p, z_b,
+                        model=model)
+    obs["nodes_resolved"] = jnp.full(n_pad, model.mock.nodes_resolved)
+    return obs, jnp.arange(n_pad) < jnp.sum(n_det)
 
 
 UNITS = {"mass": u.M_jup, "mass_err": u.M_jup, "period": u.day, "period_err": u.day,
@@ -295,4 +340,5 @@ def write_mock(mock: dict, out_dir: str | Path) -> list[Path]:
     return [out / "survey.ecsv", out / "detections.ecsv", out / "truth.json"]
 
 
-__all__ = ["draw_detected", "draw_mock", "draw_survey", "measure", "survey_of", "write_mock"]
+__all__ = ["detected_total", "draw_detected", "draw_mock", "draw_survey", "measure",
+           "padded_survey", "replicate", "survey_of", "write_mock"]

@@ -12,6 +12,8 @@ r"""Prior and posterior predictive checks.
   summarised as the detected count and histograms of measured mass, period and Φ.
 """
 
+from functools import partial
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -26,7 +28,8 @@ from .likelihood import (
     prior_distribution,
     resolve_priors,
 )
-from .selection import compress, expected_yield
+from .mock import PAD, detected_total, padded_survey, replicate
+from .selection import compress, expected_yield, padded_size
 
 PAPER_TOTAL = 516.0  # Sahlmann et al. (2015), Table 1: detections within 200 pc
 
@@ -95,51 +98,85 @@ def histogram_edges(model: ModelConfig) -> dict[str, np.ndarray]:
     return {
         "mass": np.geomspace(p.mass_min_mj, p.mass_cap_mj, 25),
         "period": np.geomspace(p.period_ratio * b.p_min_day, g.duration_day * 1.05, 25),
-        "phi": np.linspace(0.0, 90.0, 31),
+        "phi": np.linspace(0.0, 180.0, 37),  # both candidates: the second may exceed 90°
     }
 
 
-def phi_candidates_deg(cols: dict) -> tuple[np.ndarray, np.ndarray]:
-    """The two Φ candidates [deg] of detections given as angles (or Φ twice)."""
+def phi_candidates_deg(cols: dict):
+    """The two Φ candidates [deg] of detections given as angles (or Φ twice); jittable."""
     if "phi" in cols:
-        return np.asarray(cols["phi"]), np.asarray(cols["phi"])
-    rad = [np.deg2rad(np.asarray(cols[k], dtype=float))
+        return cols["phi"], cols["phi"]
+    rad = [jnp.deg2rad(jnp.asarray(cols[k], dtype=float))
            for k in ("inc_bin", "node_bin", "inc_planet", "node_planet")]
-    c1, c2 = mutual_inclination_candidates(*rad)
-    c1, c2 = np.rad2deg(np.asarray(c1)), np.rad2deg(np.asarray(c2))
-    resolved = np.asarray(cols.get("nodes_resolved", np.zeros(len(c1), bool)), dtype=bool)
-    return c1, np.where(resolved, c1, c2)
+    c1, c2 = (jnp.rad2deg(c) for c in mutual_inclination_candidates(*rad))
+    resolved = jnp.asarray(cols.get("nodes_resolved", jnp.zeros(c1.shape, bool)), dtype=bool)
+    return c1, jnp.where(resolved, c1, c2)
+
+
+def _histogram(x, edges, weight):
+    """Weighted counts in ``edges`` (NumPy's convention: the last bin is closed); rows of
+    weight 0 never contribute, whatever their value."""
+    nb = edges.shape[0] - 1
+    idx = jnp.searchsorted(edges, x, side="right") - 1
+    idx = jnp.where(x == edges[-1], nb - 1, idx)
+    inside = (idx >= 0) & (idx < nb)
+    return jax.ops.segment_sum(jnp.where(inside, weight, 0.0), jnp.clip(idx, 0, nb - 1),
+                               num_segments=nb)
+
+
+def _statistics(cols: dict, weight, edges: dict) -> dict:
+    c1, c2 = phi_candidates_deg(cols)
+    return {
+        "n_detected": jnp.sum(weight).astype(int),
+        "hist_mass": _histogram(cols["mass"], edges["mass"], weight),
+        "hist_period": _histogram(cols["period"], edges["period"], weight),
+        "hist_phi": 0.5 * (_histogram(c1, edges["phi"], weight)
+                           + _histogram(c2, edges["phi"], weight)),
+    }
 
 
 def catalogue_statistics(cols: dict, edges: dict) -> dict[str, np.ndarray]:
     """Count and histograms (mass, period, Φ with ½ weight per candidate) of a catalogue."""
-    c1, c2 = phi_candidates_deg(cols)
-    phi = np.concatenate([c1, c2])
-    return {
-        "n_detected": np.asarray(len(cols["mass"])),
-        "hist_mass": np.histogram(cols["mass"], edges["mass"])[0].astype(float),
-        "hist_period": np.histogram(cols["period"], edges["period"])[0].astype(float),
-        "hist_phi": 0.5 * np.histogram(phi, edges["phi"])[0],
-    }
+    n = len(cols["mass"])
+    stats = _statistics({k: jnp.asarray(v) for k, v in cols.items()
+                         if k in ("mass", "period", "phi", "inc_bin", "node_bin", "inc_planet",
+                                  "node_planet", "nodes_resolved")},
+                        jnp.ones(n), {k: jnp.asarray(e) for k, e in edges.items()})
+    return {k: np.asarray(v) for k, v in stats.items()}
+
+
+@partial(jax.jit, static_argnames=("model", "batch"))
+def _replicate_totals(keys, params, sv, *, model, batch):
+    return jax.lax.map(lambda a: detected_total(a[0], a[1], sv, model), (keys, params),
+                       batch_size=batch)
+
+
+@partial(jax.jit, static_argnames=("model", "n_pad", "batch"))
+def _replicate_statistics(keys, params, sv, edges, *, model, n_pad, batch):
+    def one(a):
+        obs, mask = replicate(a[0], a[1], sv, model=model, n_pad=n_pad)
+        return _statistics(obs, mask.astype(float), edges)
+
+    return jax.lax.map(one, (keys, params), batch_size=batch)
 
 
 def posterior_predictive(key, draws: dict, survey, arrays: dict, model: ModelConfig,
-                         edges: dict, *, progress=None) -> dict[str, np.ndarray]:
-    """Replicated-catalogue statistics at each posterior draw (arrays with a leading draw axis)."""
-    from .mock import draw_detected, mass_limits_padded, measure
+                         edges: dict, *, batch: int = 20) -> dict[str, np.ndarray]:
+    """Replicated-catalogue statistics at each posterior draw (arrays with a leading draw axis).
 
-    m_lim, acc = mass_limits_padded(survey, model)
+    One compiled pass counts each replicate's detections (to size the padding), a second draws
+    and summarises all replicates, ``batch`` at a time (:func:`gaiacbp.mock.replicate`).
+    """
+    sv = padded_survey(survey, arrays, model)
     n = len(draws["eta"])
-    stats = []
-    for i, k in enumerate(jax.random.split(key, n)):
-        params = {name: float(draws[name][i]) for name in HYPERPARAMETERS}
-        k_d, k_m = jax.random.split(k)
-        planets = draw_detected(k_d, survey, arrays, params, model, m_lim, acc)
-        obs = measure(k_m, planets, survey, model)
-        stats.append(catalogue_statistics(obs, edges))
-        if progress is not None:
-            progress(i + 1, n)
-    return {k: np.stack([s[k] for s in stats]) for k in stats[0]}
+    keys = jax.random.split(key, n)
+    params = {name: jnp.asarray(draws[name], dtype=float) for name in HYPERPARAMETERS}
+    batch = max(1, min(batch, n))
+    totals = _replicate_totals(keys, params, sv, model=model, batch=batch)
+    n_pad = padded_size(int(jnp.max(totals)), PAD)
+    stats = _replicate_statistics(keys, params, sv, {k: jnp.asarray(e) for k, e in edges.items()},
+                                  model=model, n_pad=n_pad, batch=batch)
+    return {k: np.asarray(v) for k, v in stats.items()}
 
 
 __all__ = [

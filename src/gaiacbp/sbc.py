@@ -1,7 +1,7 @@
 r"""Simulation-based calibration (Talts et al. 2018) of the population inference.
 
 One replicate: draw Λ* from the prior, a mock catalogue at Λ* (:func:`gaiacbp.mock.draw_mock`),
-fit it (:func:`gaiacbp.fit.run_nuts`), and record for each hyperparameter the rank of Λ* among
+fit it (:class:`gaiacbp.sampler.NutsSampler`), and record for each hyperparameter the rank of Λ* among
 L thinned posterior draws and whether Λ* lies inside the central 50% and 90% intervals. Over
 many replicates the ranks are uniform on {0, …, L} and the intervals cover at their nominal
 rates when the inference is calibrated; :func:`summarize_sbc` reports the coverages with their
@@ -16,16 +16,16 @@ import numpy as np
 from .catalogue import detection_columns, survey_columns
 from .config import ModelConfig
 from .likelihood import prepare_data, resolve_priors, survey_arrays
+from .mock import draw_mock
 from .predictive import sample_prior
+from .sampler import NutsSampler
 
 LEVELS = (0.5, 0.9)
 
 
-def run_replicate(key, model: ModelConfig, mcmc, *, n_rank=100):
-    """One SBC replicate with the sampler ``mcmc`` (:func:`gaiacbp.fit.make_mcmc`, reused
-    across replicates); returns truth, ranks, coverage flags and sampler diagnostics."""
-    from .fit import run_nuts
-    from .mock import draw_mock
+def run_replicate(key, model: ModelConfig, sampler: NutsSampler, *, n_rank=100):
+    """One SBC replicate with ``sampler`` (reused across replicates: it compiles once per
+    padding class); returns truth, ranks, coverage flags and sampler diagnostics."""
 
     k_prior, k_mock, k_fit = jax.random.split(key, 3)
     names = [k for k, v in resolve_priors(model).items() if v[0] != "fixed"]
@@ -37,11 +37,11 @@ def run_replicate(key, model: ModelConfig, mcmc, *, n_rank=100):
     # two padding classes keep the number of sampler compilations small
     pad = 128 if len(host) <= 128 else 1024
     data = prepare_data(survey_arrays(s_cols), host, d_cols, model, pad_to=pad)
-    run_nuts(k_fit, mcmc, data)
-    post = mcmc.get_samples()
-    extra = mcmc.get_extra_fields()
+    run = sampler.run(k_fit, data, progress=False)
+    post = run.samples
     out = {"truth": truth, "n_detected": int(len(d_cols["mass"])),
-           "divergences": int(np.sum(extra["diverging"])), "ranks": {}, "inside": {}}
+           "divergences": run.divergences, "steps_mean": run.num_steps_mean,
+           "ranks": {}, "inside": {}}
     for name in names:
         x = np.asarray(post[name]).reshape(-1)
         thin = x[np.linspace(0, len(x) - 1, n_rank).astype(int)]

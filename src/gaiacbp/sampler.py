@@ -1,0 +1,140 @@
+"""NUTS on the population model, compiled once and reused across data sets.
+
+:class:`NutsSampler` drives NumPyro's NUTS kernel (Hoffman & Gelman 2014, with NumPyro's
+windowed step-size and mass-matrix adaptation) with its own loop: the data are an argument of
+the compiled functions, so a second data set of the same (padded) shapes — the next
+simulation-based-calibration replicate — runs without retracing or recompiling. Chains run in
+parallel when JAX has a device per chain (``jax.pmap``; on a CPU the CLI asks XLA for one
+device per chain), otherwise vectorised on one device (``jax.vmap``). Iterations run in chunks
+of ``chunk`` (one compiled ``lax.scan`` per chunk), which gives a progress bar at no cost.
+
+The result holds the constrained draws (sample and deterministic sites) per chain and the
+sampler statistics under ArviZ's names: ``diverging``, ``n_steps``, ``tree_depth``,
+``step_size``, ``acceptance_rate``, ``energy``, ``lp``.
+"""
+
+import sys
+import time
+from dataclasses import dataclass
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from numpyro.infer import NUTS
+
+from .config import ModelConfig
+from .likelihood import fixed_population, population_model, resolve_priors
+
+
+@dataclass
+class NutsResult:
+    samples: dict[str, np.ndarray]  # site -> [chain, draw, ...] (constrained)
+    stats: dict[str, np.ndarray]  # statistic -> [chain, draw]
+    wall_s: float  # wall time of the run, compilation included (results waited for)
+
+    @property
+    def divergences(self) -> int:
+        return int(np.sum(self.stats["diverging"]))
+
+    @property
+    def num_steps_mean(self) -> float:
+        return float(np.mean(self.stats["n_steps"]))
+
+
+class NutsSampler:
+    """NUTS for ``model``'s population model with the data as the only argument."""
+
+    def __init__(self, model: ModelConfig, *, chains: int, warmup: int, samples: int,
+                 chunk: int = 100):
+        sm = model.sampler
+        self.chains, self.warmup, self.samples = chains, warmup, samples
+        self.chunk = max(1, min(chunk, warmup + samples))
+        self.parallel = chains > 1 and jax.local_device_count() >= chains
+        self.kernel = NUTS(partial(population_model, fixed=fixed_population(model),
+                                   priors=resolve_priors(model)),
+                           dense_mass=sm.dense_mass, target_accept_prob=sm.target_accept,
+                           max_tree_depth=sm.max_tree_depth)
+        lift = (partial(jax.pmap, in_axes=(0, None)) if self.parallel
+                else lambda f: jax.jit(jax.vmap(f, in_axes=(0, None))))
+        self._init = lift(self._init_one)
+        self._advance = {}  # chunk length -> compiled chunk
+        self._lift = lift
+
+    def _init_one(self, key, data):
+        return self.kernel.init(key, self.warmup, None, model_args=(data,), model_kwargs={})
+
+    def _chunk_fn(self, n: int):
+        if n not in self._advance:
+            kernel = self.kernel
+
+            def advance(state, data):
+                post = kernel.postprocess_fn((data,), {})
+
+                def step(s, _):
+                    s = kernel.sample(s, (data,), {})
+                    return s, (post(s.z), _stats(s))
+
+                return jax.lax.scan(step, state, None, length=n)
+
+            self._advance[n] = self._lift(advance)
+        return self._advance[n]
+
+    def run(self, key, data, *, progress: bool | None = None) -> NutsResult:
+        """Warm-up and sampling on prepared data (:func:`gaiacbp.likelihood.prepare_data`)."""
+        t0 = time.perf_counter()
+        if progress is None:
+            progress = sys.stderr.isatty()
+        keys = jax.random.split(key, self.chains)
+        state = self._init(keys, data)
+        total = self.warmup + self.samples
+        bar = _progress_bar(total, self.chains, self.parallel) if progress else None
+        draws, stats = [], []
+        done = 0
+        while done < total:
+            # chunks never straddle the end of warm-up, so draws are whole chunks
+            edge = self.warmup if done < self.warmup else total
+            n = min(self.chunk, edge - done)
+            state, (z, st) = self._chunk_fn(n)(state, data)
+            if done >= self.warmup:
+                draws.append(z)
+                stats.append(st)
+            done += n
+            if bar is not None:
+                jax.block_until_ready(state.i)
+                bar.set_description_str("warmup" if done < self.warmup else "sample")
+                bar.set_postfix_str(f"step size {float(np.mean(st['step_size'][:, -1])):.3g}, "
+                                    f"{float(np.mean(st['n_steps'])):.1f} steps/it")
+                bar.update(n)
+        if bar is not None:
+            bar.close()
+        samples = _concat_draws(draws) if draws else {}
+        stats = _concat_draws(stats) if stats else {}
+        samples, stats = jax.device_get((samples, stats))
+        return NutsResult(samples, stats, time.perf_counter() - t0)
+
+
+def _stats(s) -> dict:
+    n = s.num_steps
+    return {"diverging": s.diverging, "n_steps": n,
+            "tree_depth": jnp.ceil(jnp.log2(n + 1.0)).astype(int),
+            "step_size": s.adapt_state.step_size, "acceptance_rate": s.accept_prob,
+            "energy": s.energy, "lp": -s.potential_energy}
+
+
+def _concat_draws(parts: list) -> dict:
+    """Concatenate per-chunk outputs ([chain, draw, ...] each) along the draw axis."""
+    return jax.tree.map(lambda *xs: np.concatenate([np.asarray(x) for x in xs], axis=1), *parts)
+
+
+def _progress_bar(total: int, chains: int, parallel: bool):
+    from tqdm.auto import tqdm
+
+    how = ("1 chain" if chains == 1 else
+           f"{chains} chains {'in parallel' if parallel else 'vectorised'}")
+    return tqdm(total=total, file=sys.stderr, desc="warmup",
+                bar_format="{desc} |{bar:20}| {n}/{total} [{elapsed}<{remaining}] "
+                           + how + " {postfix}")
+
+
+__all__ = ["NutsResult", "NutsSampler"]
