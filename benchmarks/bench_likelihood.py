@@ -199,9 +199,9 @@ def _timed_phase(fn, phases: dict, name: str, clock: "_CompileClock"):
 
 def bench_fit(seed: int = 0) -> list[dict]:
     import gaiacbp.fit as fit_module
-    from gaiacbp.sampler import NutsSampler
     from gaiacbp.fit import fit_catalogue, health_warnings, summarize
     from gaiacbp.mock import draw_mock, write_mock
+    from gaiacbp.sampler import NutsSampler
 
     base = rss_mb()
     clock = _CompileClock()

@@ -217,16 +217,23 @@ def _setup(overrides, seed):
     (S = 1 exactly), which would not test the selection integral: the non-host binaries'
     σ_m are scaled by log-uniform factors 0.1–30, so that their M_lim spread over [0.05, >100] M_J
     (the likelihood accepts any survey), and a third of the hosts get M_lim ≈ 0.85 M_obs so
-    that the detection step cuts into the measurement window."""
+    that the detection step cuts into the measurement window. Every fourth detection is moved
+    to a measured mass of 1 M_J (its host's σ_m scaled to M_lim = 0.6 M_J), so that its window
+    straddles the turnover M_turn (0.95 M_J): the split there is exercised too."""
     model = load_model(MODEL_PATH, [*MOCK_SETS, *overrides])
     mock = draw_mock(model, jax.random.key(seed))
-    st, dt = mock["survey"], mock["detections"]
+    st, dt = mock["survey"], mock["detections"].copy()
     is_host = np.isin(np.asarray(st["id"]), np.asarray(dt["host_id"]))
     keep = np.union1d(np.arange(N_SURVEY), np.flatnonzero(is_host))
     st, is_host = st[keep], is_host[keep]
     m_lim0, _ = _limits(survey_columns(st, model), model)
     rng = np.random.default_rng(seed)
     scale = np.where(is_host, 1.0, 10.0 ** rng.uniform(-1.0, 1.5, len(st)))
+    row = {h: i for i, h in enumerate(np.asarray(st["id"]).tolist())}
+    for i in range(1, len(dt), 4):  # 1 M_J, on a host whose limit is lowered to 0.6 M_J
+        dt["mass"][i] = 1.0 * dt["mass"].unit
+        r = row[str(dt["host_id"][i])]
+        scale[r] = 0.6 / m_lim0[r]
     host_rows = np.flatnonzero(is_host)[::3]
     min_mass: dict[str, float] = {}
     for h, m in zip(np.asarray(dt["host_id"]).tolist(), dt["mass"].value, strict=True):
@@ -460,3 +467,18 @@ def test_ambiguous_phi_density_mixture_is_biased():
 
     s_hat, se = _mle_sigma(log_lik)
     assert s_hat - SIGMA_TRUE > 4 * se, (s_hat, se)
+
+
+def test_windows_straddling_the_turnover_get_a_lower_row(setup):
+    """The reference comparisons above include windows split at M_turn (their part below it is
+    a row of its own), and padding adds only dropped rows."""
+    det = setup["data"].detections
+    p = setup["model"].planets
+    n_x = det.x_index.shape[0]
+    assert n_x > 0, "the test catalogue has no window straddling M_turn"
+    np.testing.assert_allclose(np.exp(det.x_ln_hi), p.mass_turn_mj)
+    np.testing.assert_allclose(np.exp(det.ln_lo[det.x_index]), p.mass_turn_mj)
+    padded = prepare_data(survey_arrays(setup["s_cols"]), setup["host"], setup["d_cols"],
+                          setup["model"], pad_to=64)
+    assert padded.detections.x_index.shape[0] % 32 == 0
+    assert np.all(np.asarray(padded.detections.x_index)[n_x:] == 64 * -(-len(det.m_obs) // 64))

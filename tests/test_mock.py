@@ -170,3 +170,26 @@ def test_unresolved_nodes_modulo_180(model, mocks):
         assert not np.any(np.asarray(dt["nodes_resolved"]))
     # the survey's own (true) binary nodes are not folded: they fill [0, 360)
     assert np.max(mocks[SEEDS[0]]["survey"]["node_bin"].value) > 180.0
+
+
+def test_hosts_drawn_in_proportion_to_their_rates(model):
+    """Detected planets' hosts follow λ_j / Σλ (inverse CDF of the rates); binaries with rate 0
+    never host one; rows past n_det are padding."""
+    from gaiacbp.likelihood import fiducial_params, fixed_population, mass_function
+    from gaiacbp.mock import _detected_planets
+
+    rate = np.array([0.0, 1.0, 2.0, 0.0, 3.0, 0.5])
+    n, n_pad = 60_000, 60_160
+    mf = mass_function(fiducial_params(model), fixed_population(model))
+    host, mass, _, _ = _detected_planets(
+        jax.random.key(0), n, rate, mf, 10.0, 0.0, np.full(6, 0.5), np.zeros(6), np.zeros(6),
+        n_pad=n_pad)
+    host = np.asarray(host)
+    counts = np.bincount(host[:n], minlength=6)
+    assert counts[0] == counts[3] == 0
+    assert np.all(np.diff(host[:n]) >= 0)  # sorted by host
+    expected = n * rate / rate.sum()
+    keep = rate > 0
+    chi2 = np.sum((counts[keep] - expected[keep]) ** 2 / expected[keep])
+    assert stats.chi2.sf(chi2, keep.sum() - 1) > 1e-3, (counts, expected)
+    assert np.all(np.asarray(mass)[:n] >= 0.5)  # above the host's detection limit

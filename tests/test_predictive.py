@@ -9,7 +9,7 @@ from gaiacbp.catalogue import detection_columns, survey_columns
 from gaiacbp.config import load_model, models_dir
 from gaiacbp.inclination import mutual_inclination_candidates
 from gaiacbp.likelihood import fiducial_params, prepare_data, survey_arrays
-from gaiacbp.mock import detected_total, draw_mock, padded_survey, replicate, survey_of
+from gaiacbp.mock import draw_mock, padded_survey, replicate, survey_of
 from gaiacbp.predictive import catalogue_statistics, histogram_edges, posterior_predictive
 
 MODEL_PATH = models_dir() / "inference" / "default.toml"
@@ -52,9 +52,8 @@ def test_replicate_size_and_mask(model, mock):
     arrays = _arrays(mock)
     sv = padded_survey(survey_of(arrays), arrays, model)
     params = fiducial_params(model)
-    key = jax.random.key(5)
-    n = int(detected_total(key, params, sv, model))
-    obs, mask = replicate(key, params, sv, model=model, n_pad=512)
+    n = 37
+    obs, mask = replicate(jax.random.key(5), params, n, sv, model=model, n_pad=512)
     assert int(mask.sum()) == n and bool(mask[:n].all())
     assert np.all(np.isfinite(np.asarray(obs["mass"])[:n]))
     assert np.all(np.asarray(obs["snr"])[:n] > 0)
@@ -66,7 +65,11 @@ def test_replicated_counts_are_poisson_in_n_expected(model, mock):
     params = fiducial_params(model)
     draws = {k: np.full(N_REP, v) for k, v in params.items()}
     edges = histogram_edges(model)
-    pp = posterior_predictive(jax.random.key(8), draws, survey, arrays, model, edges, batch=50)
+    s = survey_columns(mock["survey"], model)
+    d, host = detection_columns(mock["detections"], s["id"])
+    data = prepare_data(survey_arrays(s), host, d, model)
+    pp = posterior_predictive(jax.random.key(8), draws, survey, data.survey, arrays, model, edges,
+                              batch=50)
     n = pp["n_detected"]
     assert n.shape == (N_REP,) and pp["hist_mass"].shape == (N_REP, len(edges["mass"]) - 1)
     lam = mock["truth"]["n_expected"]
@@ -77,7 +80,3 @@ def test_replicated_counts_are_poisson_in_n_expected(model, mock):
     np.testing.assert_array_equal(pp["hist_mass"].sum(axis=1), n)
     np.testing.assert_array_equal(pp["hist_period"].sum(axis=1), n)
     np.testing.assert_allclose(pp["hist_phi"].sum(axis=1), n)
-    # and the prepared-data path accepts the observed catalogue of the same survey
-    s = survey_columns(mock["survey"], model)
-    d, host = detection_columns(mock["detections"], s["id"])
-    assert prepare_data(survey_arrays(s), host, d, model).detections.m_obs.shape[0] == len(host)

@@ -57,9 +57,18 @@ def test_shapes_and_statistics(runs):
 
 
 def test_second_data_set_reuses_the_compiled_chunk(sampler, runs):
-    # both runs went through one compiled chunk function (same chunk length, same shapes)
-    assert list(sampler._advance) == [300]
-    assert sampler._advance[300]._cache_size() == 1
+    # both runs, warm-up and sampling, went through one compilation of the chunk
+    assert sampler.chunk == 300
+    assert sampler._advance._cache_size() == 1
+
+
+def test_chunk_length_divides_both_phases():
+    from gaiacbp.sampler import _chunk_length
+
+    assert _chunk_length(1000, 1000, 100) == 100
+    assert _chunk_length(150, 200, 100) == 50
+    assert _chunk_length(300, 500, 100) == 100
+    assert _chunk_length(997, 1000, 100) == 1
 
 
 def test_agrees_with_numpyro_mcmc(model, sampler, runs):

@@ -10,6 +10,12 @@ model's precision model; an optional ``vi`` column gives the colour term); optio
 ``period``, ``period_err`` [d] and either ``phi``, ``phi_err`` [deg] (mutual inclination) or
 the orbit angles ``inc_bin``, ``inc_bin_err``, ``node_bin``, ``inc_planet``, ``inc_planet_err``,
 ``node_planet`` [deg] with ``nodes_resolved`` (bool; false: each node is known modulo 180°).
+Or, instead of the Gaussian summaries, **per-detection posterior samples**: 2-d columns
+``mass_samples`` [M_J] and ``phi_samples`` [deg] of shape (detections, S), S joint draws of
+(M_p, Φ) per detection from its posterior under an *interim prior uniform in M_p and isotropic
+in the planet's orbit normal* (p(Φ) ∝ sin Φ); node ambiguities are part of the samples. When
+sample columns are present they are used and the summaries (optional then) are not; ``mass``
+and ``phi`` default to the samples' medians for the predictive checks.
 
 ECSV (default) or FITS, with units (CSV too: no units, columns in the units above). Refused,
 with a message naming file, row and column: missing columns, missing or wrong units, NaNs,
@@ -47,6 +53,10 @@ DETECTION_COLUMNS = [
     Column("period_err", "day", nonneg=True),
 ]
 PHI_COLUMNS = [Column("phi", "deg", nonneg=True), Column("phi_err", "deg", positive=True)]
+SAMPLE_COLUMNS = [
+    Column("mass_samples", "jupiterMass", positive=True),
+    Column("phi_samples", "deg", nonneg=True),
+]
 ANGLE_COLUMNS = [
     Column("inc_bin", "deg"), Column("inc_bin_err", "deg", nonneg=True),
     Column("node_bin", "deg"),
@@ -94,6 +104,8 @@ def read_detections(path: str | Path, survey_ids: np.ndarray
 def detection_columns(table, survey_ids: np.ndarray, where: str = "detections"
                       ) -> tuple[dict[str, np.ndarray], np.ndarray]:
     """Validated detection columns of an astropy table and each host's survey row."""
+    if "mass_samples" in table.colnames or "phi_samples" in table.colnames:
+        return _sample_detection_columns(table, survey_ids, where)
     angles = "phi" not in table.colnames
     spec = DETECTION_COLUMNS + (ANGLE_COLUMNS if angles else PHI_COLUMNS)
     if len(table) == 0:
@@ -105,6 +117,38 @@ def detection_columns(table, survey_ids: np.ndarray, where: str = "detections"
         if "nodes_resolved" not in table.colnames:
             raise InputError(f"{where}: missing column 'nodes_resolved' (or give 'phi')")
         cols["nodes_resolved"] = np.asarray(table["nodes_resolved"], dtype=bool)
+    return cols, _hosts(table, cols, survey_ids, where)
+
+
+def _sample_detection_columns(table, survey_ids, where):
+    """Detections given as posterior samples (see the module docstring)."""
+    summary = [c for c in DETECTION_COLUMNS if c.name in ("host_id", "period", "period_err")]
+    optional = [Column(c.name, c.unit, required=False, positive=c.positive, nonneg=c.nonneg)
+                for c in DETECTION_COLUMNS + PHI_COLUMNS if c not in summary]
+    spec = summary + SAMPLE_COLUMNS + optional
+    if len(table) == 0:
+        return {c.name: np.zeros((0, 1) if c in SAMPLE_COLUMNS else 0) for c in spec}, \
+            np.zeros(0, dtype=int)
+    for c in SAMPLE_COLUMNS:
+        if c.name in table.colnames and np.ndim(table[c.name]) != 2:
+            raise InputError(f"{where}: column {c.name!r}: expected a 2-d column (detections x "
+                             f"samples), got shape {np.shape(table[c.name])}")
+    cols = columns_from_table(table, spec, where, unitless_ok=_is_csv(where))
+    if cols["mass_samples"].shape != cols["phi_samples"].shape:
+        raise InputError(f"{where}: columns 'mass_samples' {cols['mass_samples'].shape} and "
+                         f"'phi_samples' {cols['phi_samples'].shape} differ in shape")
+    bad = np.flatnonzero((cols["phi_samples"] > 180.0).any(axis=1))
+    if len(bad):
+        raise InputError(f"{where}: row {bad[0] + 1}, column 'phi_samples': a mutual "
+                         f"inclination above 180 deg")
+    cols["host_id"] = _as_ids(cols["host_id"])
+    cols.setdefault("mass", np.median(cols["mass_samples"], axis=1))
+    cols.setdefault("phi", np.median(cols["phi_samples"], axis=1))
+    return cols, _hosts(table, cols, survey_ids, where)
+
+
+def _hosts(table, cols, survey_ids, where) -> np.ndarray:
+    """Each detection's survey row (ids checked for duplicates and presence)."""
     if "id" in table.colnames:
         check_unique(_as_ids(table["id"]), "id", where)
     index = {v: i for i, v in enumerate(survey_ids.tolist())}
@@ -113,8 +157,8 @@ def detection_columns(table, survey_ids: np.ndarray, where: str = "detections"
         if h not in index:
             raise InputError(f"{where}: row {i + 1}, column 'host_id': {h!r} is not in the survey")
         host[i] = index[h]
-    return cols, host
+    return host
 
 
-__all__ = ["DETECTION_COLUMNS", "SURVEY_COLUMNS", "detection_columns", "read_detections",
-           "read_survey", "survey_columns"]
+__all__ = ["DETECTION_COLUMNS", "SAMPLE_COLUMNS", "SURVEY_COLUMNS", "detection_columns",
+           "read_detections", "read_survey", "survey_columns"]

@@ -93,6 +93,7 @@ SCHEMA: dict[str, dict[str, Setting]] = {
         "period_frac_err_at_snr20": Setting(float, 0.002, "nonneg"),
         "binary_incl_err_deg": Setting(float, 0.5, "pos"),
         "nodes_resolved": Setting(bool, False),
+        "posterior_samples": Setting(int, 0, "nonneg"),
     },
     "sampler": {
         "chains": Setting(int, 4, "pos"),
@@ -333,6 +334,7 @@ class MockConfig:
     period_frac_err_at_snr20: float
     binary_incl_err_deg: float
     nodes_resolved: bool
+    posterior_samples: int  # > 0: detections also carry this many posterior samples each
 
 
 @dataclass(frozen=True)

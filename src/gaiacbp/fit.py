@@ -77,7 +77,7 @@ def fit_catalogue(detections_path, survey_path, model: ModelConfig, *, chains=No
     edges = histogram_edges(model)
     arrays = {"inc_bin": _survey_angle(s_cols, "inc_bin", k_ppc),
               "node_bin": _survey_angle(s_cols, "node_bin", k_ppc)}
-    ppc = posterior_predictive(k_ppc, draws, survey, arrays, model, edges)
+    ppc = posterior_predictive(k_ppc, draws, survey, data.survey, arrays, model, edges)
     observed = catalogue_statistics(d_cols, edges)
 
     def with_chain(d):

@@ -56,6 +56,15 @@ def log_fisher_phi(phi, sigma_deg):
     return jnp.log(2.0 * jnp.pi) + log_fisher_norm(k) + k * jnp.cos(phi) + jnp.log(jnp.sin(phi))
 
 
+def log_population_normal_density(phi, sigma_phi_deg, isotropic_fraction=0.0):
+    """ln p(n | σ_Φ, f_iso): the population's density per steradian of a planet normal n at
+    angle Φ from the binary's normal, (1 − f_iso) C(κ) e^{κ cos Φ} + f_iso/(4π)."""
+    k = kappa_from_sigma_deg(sigma_phi_deg)
+    f = as_float(isotropic_fraction)
+    fisher = log_fisher_norm(k) + k * jnp.cos(as_float(phi))
+    return jnp.logaddexp(jnp.log1p(-f) + fisher, jnp.log(f) - LOG_4PI)
+
+
 def log_measured_normal_density(phi_obs, sigma_phi_deg, sigma_obs_deg, isotropic_fraction=0.0):
     """ln p(n_o | σ_Φ, f_iso): density per steradian of the measured planet normal n_o, at angle
     Φ_o from the binary's normal, for a Fisher measurement error σ_obs."""
@@ -123,11 +132,13 @@ def sample_isotropic(key, shape):
 
 
 __all__ = [
+    "LOG_4PI",
     "kappa_from_sigma_deg",
     "log_fisher_norm",
     "log_fisher_phi",
     "log_measured_normal_density",
     "log_measured_phi_density",
+    "log_population_normal_density",
     "mutual_inclination_candidates",
     "normal_angles",
     "orbit_normal",

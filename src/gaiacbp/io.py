@@ -8,6 +8,7 @@ unit must carry a unit convertible to the declared one; CSV carries no units, so
 taken in the declared units (documented per command). Nothing is dropped silently.
 """
 
+import csv
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -51,6 +52,10 @@ def read_table(path: str | Path) -> Table:
     if not p.is_file():
         raise InputError(f"{p}: file not found")
     fmt = _format(p)
+    if fmt.startswith("ascii"):
+        # a multidimensional ECSV column (posterior samples) is one JSON field per row, which
+        # can exceed the csv module's default field limit (128 kB, ~6000 samples)
+        csv.field_size_limit(max(csv.field_size_limit(), 2**31 - 1))
     try:
         with warnings.catch_warnings():
             # an unparsable unit is reported per column by columns_from_table, in one line
@@ -130,10 +135,11 @@ def columns_from_table(table: Table, spec: list[Column], where: str, *, unitless
         if col.integer:
             bad |= np.isfinite(data) & (data != np.round(data))
             what += " (integer)"
-        if np.any(bad):
-            row = int(np.flatnonzero(bad)[0])
+        if np.any(bad):  # multidimensional columns (e.g. posterior samples): the first bad cell
+            row = int(np.flatnonzero(bad.reshape(len(bad), -1).any(axis=1))[0])
+            cell = data[row].reshape(-1)[np.flatnonzero(bad[row].reshape(-1))[0]]
             raise InputError(
-                f"{where}: row {row + 1}, column {name!r}: value {float(data[row]):g}, "
+                f"{where}: row {row + 1}, column {name!r}: value {float(cell):g}, "
                 f"expected {what}"
             )
         out[col.name] = data.astype(int) if col.integer else data

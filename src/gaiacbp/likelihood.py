@@ -15,7 +15,9 @@ Loredo 2004):
   an evaluation costs O(mass bins), not O(survey).
 * The mass integral (the detection step 1[M ≥ M_lim] times the measurement density) is a
   Gauss–Legendre rule in ln M on the window [max(M_lim, M_min, M^obs − 6σ), min(M_cap,
-  M^obs + 6σ)], split at M_turn and M_max where the mass function has kinks.
+  M^obs + 6σ)], split where the mass function has kinks: at the fixed M_turn once, when the
+  data are prepared (the few windows straddling it get a second, lower window), and at the
+  sampled M_max in every evaluation (two pieces per window).
 * The mutual-inclination term is closed form (:mod:`gaiacbp.inclination`): the density per
   steradian of the measured planet normal, a Fisher measurement error convolved with the Fisher
   population; with unresolved nodes it is the mean over the two candidate normals. Φ does not
@@ -24,6 +26,10 @@ Loredo 2004):
   since σ_M/M ≈ √2/(S/N) and S/N ∝ M) and a part f_i M from the binary's mass uncertainty.
   ``mass_err`` is σ at the measured mass and ``mass_frac_err_sys`` is f_i (0 if absent).
 * The period carries no information on Λ while k is fixed (P_p = k P_bin exactly).
+* Detections given as posterior samples (M_s, Φ_s), s = 1..S, drawn under an interim prior
+  uniform in M and isotropic in the orbit normal, replace the two integrals by the sample mean
+  of the population density over the interim prior (Hogg, Myers & Bovy 2010):
+  ln (1/S) Σ_s 1[M_s ≥ M_lim] p(M_s|Λ) · 4π p(n_s|σ_Φ) (:func:`log_sample_term`).
 
 The mass function's upper end: a hard truncation at a free M_max makes the likelihood
 discontinuous in M_max (NUTS then collapses to tiny steps). Our family keeps dN/dlnM continuous
@@ -41,19 +47,21 @@ import numpyro.distributions as dist
 
 from ._jax import as_float
 from .config import HYPERPARAMETERS, ModelConfig
-from .inclination import log_measured_normal_density
+from .inclination import LOG_4PI, log_measured_normal_density, log_population_normal_density
 from .io import InputError
-from .massfunction import MassFunction, log_pdf_lnm
+from .massfunction import MassFunction, log_pdf, log_pdf_lnm
 from .selection import (
     CompressedSurvey,
     Survey,
     compress_padded,
     expected_yield,
     mass_grid,
+    padded_size,
     survey_mass_limits_padded,
 )
 
 N_GL: int = 24  # Gauss–Legendre nodes per piece (the mass window is split at the kinks)
+X_PAD: int = 32  # padded data: the rows below M_turn come in multiples of this
 WINDOW_SIGMA: float = 6.0  # measurement window half-width in σ_M (tail beyond: 2e-9)
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(N_GL)
 
@@ -71,6 +79,15 @@ class Detections(NamedTuple):
     phi_err_deg: jax.Array  # angular error of the measured orbit normal [deg]
     ambiguous: jax.Array  # 1.0 where the node ambiguity gives two candidates
     weight: jax.Array  # 1.0 for a detection, 0.0 for padding (fixed shapes: one compile)
+    # posterior samples instead of the summaries above (None: summaries), each [n, S]
+    mass_samples: jax.Array | None = None  # [M_J]
+    phi_samples: jax.Array | None = None  # [rad]
+    sample_weight: jax.Array | None = None  # 1[M_lim ≤ M_s ≤ M_cap] (0: sample left out)
+    # windows straddling M_turn: [ln_lo, ln_hi] above is the part above M_turn, these rows the
+    # part below (x_index: the detection; out of range for padding rows)
+    x_index: jax.Array | None = None
+    x_ln_lo: jax.Array | None = None
+    x_ln_hi: jax.Array | None = None
 
 
 class PopulationData(NamedTuple):
@@ -116,23 +133,31 @@ def _gl_logsumexp(log_f, a, b):
     return jax.nn.logsumexp(vals, axis=-1) + jnp.log(jnp.maximum(half, 1e-300))
 
 
-def log_mass_term(det: Detections, mf: MassFunction):
-    """ln ∫ p(M|Λ) 1[M ≥ M_lim] N(M^obs | M, σ) dM per detection.
-
-    The window is split at the mass function's kinks M_turn and M_max, so that each piece has
-    a smooth integrand and Gauss–Legendre converges geometrically.
-    """
-    k1 = jnp.clip(jnp.log(jnp.maximum(as_float(mf.turn_mj), 1e-300)), det.ln_lo, det.ln_hi)
-    k2 = jnp.clip(jnp.log(as_float(mf.m_max)), k1, det.ln_hi)
+def _log_window(ln_lo, ln_hi, m_obs, err_abs, err_frac, mf: MassFunction):
+    """ln ∫_window p(M|Λ) N(M^obs | M, σ(M)) dM for windows without a fixed kink inside: two
+    Gauss–Legendre pieces split at M_max, so that each integrand is smooth."""
+    k = jnp.clip(jnp.log(as_float(mf.m_max)), ln_lo, ln_hi)
 
     def log_f(u):
         m = jnp.exp(u)
         return (log_pdf_lnm(m, mf)
-                + _log_gauss(det.m_obs[..., None], m,
-                             jnp.hypot(det.m_err_abs[..., None], det.m_err_frac[..., None] * m)))
+                + _log_gauss(m_obs[..., None], m,
+                             jnp.hypot(err_abs[..., None], err_frac[..., None] * m)))
 
-    pieces = [_gl_logsumexp(log_f, a, b) for a, b in ((det.ln_lo, k1), (k1, k2), (k2, det.ln_hi))]
-    return jax.nn.logsumexp(jnp.stack(pieces), axis=0)
+    return jnp.logaddexp(_gl_logsumexp(log_f, ln_lo, k), _gl_logsumexp(log_f, k, ln_hi))
+
+
+def log_mass_term(det: Detections, mf: MassFunction):
+    """ln ∫ p(M|Λ) 1[M ≥ M_lim] N(M^obs | M, σ) dM per detection (the window, plus its part
+    below M_turn where it straddles the turnover)."""
+    main = _log_window(det.ln_lo, det.ln_hi, det.m_obs, det.m_err_abs, det.m_err_frac, mf)
+    if det.x_index is None:
+        return main
+    i = jnp.minimum(det.x_index, main.shape[0] - 1)
+    lower = _log_window(det.x_ln_lo, det.x_ln_hi, det.m_obs[i], det.m_err_abs[i],
+                        det.m_err_frac[i], mf)
+    return jnp.logaddexp(main, jnp.full_like(main, -jnp.inf).at[det.x_index].set(
+        lower, mode="drop"))
 
 
 def log_phi_term(det: Detections, sigma_phi_deg, isotropic_fraction):
@@ -146,14 +171,27 @@ def log_phi_term(det: Detections, sigma_phi_deg, isotropic_fraction):
     return jnp.where(det.ambiguous > 0, both, l1)
 
 
+def log_sample_term(det: Detections, mf: MassFunction, sigma_phi_deg, isotropic_fraction):
+    """ln (1/S) Σ_s 1[M_lim ≤ M_s] p(M_s|Λ) 4π p(n_s|σ_Φ) per detection given as posterior
+    samples: the population density over the interim prior (uniform in M, isotropic normal)."""
+    lp = (log_pdf(det.mass_samples, mf) + LOG_4PI
+          + log_population_normal_density(det.phi_samples, sigma_phi_deg, isotropic_fraction))
+    lp = jnp.where(det.sample_weight > 0, lp, -jnp.inf)
+    return jax.nn.logsumexp(lp, axis=-1) - jnp.log(det.mass_samples.shape[-1])
+
+
 def log_likelihood(params: dict, data: PopulationData, fixed: FixedPopulation):
     """ln L(Λ) and N_exp(Λ) for hyperparameters ``params`` (a dict of the four sites)."""
     mf = mass_function(params, fixed)
     eta = as_float(params["eta"])
     n_exp = expected_yield(data.survey, eta, mf)[0]
     det = data.detections
-    per_det = (jnp.log(eta) + log_mass_term(det, mf)
-               + log_phi_term(det, params["sigma_phi_deg"], fixed.isotropic_fraction))
+    if det.mass_samples is not None:
+        per_det = jnp.log(eta) + log_sample_term(det, mf, params["sigma_phi_deg"],
+                                                 fixed.isotropic_fraction)
+    else:
+        per_det = (jnp.log(eta) + log_mass_term(det, mf)
+                   + log_phi_term(det, params["sigma_phi_deg"], fixed.isotropic_fraction))
     return -n_exp + jnp.sum(jnp.where(det.weight > 0, per_det, 0.0)), n_exp
 
 
@@ -212,9 +250,11 @@ def prepare_data(survey: Survey, host_index: np.ndarray, det_cols: dict, model: 
     ``det_cols`` holds ``mass``, ``mass_err`` [M_J] (optionally ``mass_frac_err_sys``, the part
     of the error proportional to the mass, e.g. from the binary's mass) and either ``phi``,
     ``phi_err`` [deg] or the orbit angles ``inc_bin``, ``node_bin``, ``inc_planet``,
-    ``node_planet`` [deg] with ``inc_bin_err``, ``inc_planet_err`` and ``nodes_resolved``.
-    With ``pad_to`` > 1 the detections are padded (weight 0) to a multiple of it, so that
-    catalogues of similar size share one compiled sampler (simulation-based calibration).
+    ``node_planet`` [deg] with ``inc_bin_err``, ``inc_planet_err`` and ``nodes_resolved`` — or
+    posterior samples ``mass_samples`` [M_J] and ``phi_samples`` [deg] (2-d, detections × S),
+    which are then used instead. With ``pad_to`` > 1 the detections are padded (weight 0) to a
+    multiple of it, so that catalogues of similar size share one compiled sampler
+    (simulation-based calibration).
     """
     g, p = model.gaia, model.planets
     m_lim, acc = survey_mass_limits_padded(survey, period_ratio=p.period_ratio,
@@ -230,7 +270,44 @@ def prepare_data(survey: Survey, host_index: np.ndarray, det_cols: dict, model: 
     edges = mass_grid(p.mass_min_mj, p.mass_cap_mj, breaks_mj=(p.mass_turn_mj,))
     cs = compress_padded(m_lim, acc, edges)
     n = len(host_index)
+    for i in range(n):
+        if not acc_np[host_index[i]]:
+            raise InputError(f"{where}: row {i + 1}: host's period is not accessible at k = "
+                             f"{p.period_ratio:g} (no planet of this host can be detected)")
     m_lim_h = np.asarray(m_lim)[host_index] if n else np.zeros(0)
+    n_pad = max(pad_to, pad_to * -(-n // pad_to)) if pad_to > 1 else n
+    dummy = {"ln_lo": 0.0, "ln_hi": 1.0, "m_obs": 1.5, "m_err_abs": 1.0, "m_err_frac": 0.0,
+             "phi1": 0.5, "phi2": 0.5, "phi_err_deg": 10.0, "ambiguous": 0.0, "weight": 0.0}
+    samples = extra = None
+    if "mass_samples" in det_cols:
+        cols = {k: np.full(n, v) for k, v in dummy.items()} | {"weight": np.ones(n)}
+        samples = _sample_arrays(det_cols, m_lim_h, p, where)
+    else:
+        cols, extra = _summary_arrays(det_cols, m_lim_h, p, where)
+
+    def pad(x, value):
+        x = np.asarray(x, dtype=float)
+        return jnp.asarray(np.concatenate([x, np.full((n_pad - n, *x.shape[1:]), value)]))
+
+    det = Detections(**{k: pad(v, dummy[k]) for k, v in cols.items()})
+    if extra is not None:  # padding rows: a dummy window, an index that is dropped
+        index, x_lo, x_hi = extra
+        n_x = len(index)
+        n_x_pad = padded_size(n_x, X_PAD) if pad_to > 1 else n_x
+        fill = np.full(n_x_pad - n_x, 1.0)
+        det = det._replace(x_index=jnp.asarray(np.concatenate([index, fill * n_pad]), int),
+                           x_ln_lo=jnp.asarray(np.concatenate([x_lo, 0.0 * fill])),
+                           x_ln_hi=jnp.asarray(np.concatenate([x_hi, fill])))
+    if samples is not None:  # padding rows: one valid dummy sample each (finite gradients)
+        det = det._replace(mass_samples=pad(samples[0], 1.5), phi_samples=pad(samples[1], 0.5),
+                           sample_weight=pad(samples[2], 1.0))
+    return PopulationData(cs, det)
+
+
+def _summary_arrays(det_cols: dict, m_lim_h, p, where: str):
+    """The Gaussian-summary columns of :class:`Detections` (mass window, errors, Φ candidates)
+    and the windows' parts below M_turn (detection index, ln lower, ln upper end)."""
+    n = len(m_lim_h)
     m_obs = np.asarray(det_cols["mass"], dtype=float)
     m_err = np.asarray(det_cols["mass_err"], dtype=float)
     frac = np.asarray(det_cols.get("mass_frac_err_sys", np.zeros(n)), dtype=float)
@@ -242,16 +319,12 @@ def prepare_data(survey: Survey, host_index: np.ndarray, det_cols: dict, model: 
     wide = np.hypot(err_abs, frac * (m_obs + WINDOW_SIGMA * m_err))
     lo = np.maximum.reduce([m_lim_h, np.full(n, p.mass_min_mj), m_obs - WINDOW_SIGMA * wide])
     hi = np.minimum(p.mass_cap_mj, m_obs + WINDOW_SIGMA * wide)
-    for i in range(n):
-        if not acc_np[host_index[i]]:
-            raise InputError(f"{where}: row {i + 1}: host's period is not accessible at k = "
-                             f"{p.period_ratio:g} (no planet of this host can be detected)")
-        if not lo[i] < hi[i]:
-            raise InputError(
-                f"{where}: row {i + 1}, column 'mass': {m_obs[i]:g} M_J is more than "
-                f"{WINDOW_SIGMA:g} sigma outside [host detection limit {m_lim_h[i]:.3g}, "
-                f"{p.mass_cap_mj:g}] M_J"
-            )
+    for i in np.flatnonzero(~(lo < hi)):
+        raise InputError(
+            f"{where}: row {i + 1}, column 'mass': {m_obs[i]:g} M_J is more than "
+            f"{WINDOW_SIGMA:g} sigma outside [host detection limit {m_lim_h[i]:.3g}, "
+            f"{p.mass_cap_mj:g}] M_J"
+        )
     if "phi" in det_cols:
         phi1 = np.deg2rad(det_cols["phi"])
         phi2 = phi1
@@ -269,17 +342,35 @@ def prepare_data(survey: Survey, host_index: np.ndarray, det_cols: dict, model: 
         ambiguous = 1.0 - np.asarray(det_cols["nodes_resolved"], dtype=float)
     # keep Φ strictly inside (0, π) where its density has a sin Φ factor
     clip = 1e-9
-    cols = {"ln_lo": np.log(lo), "ln_hi": np.log(hi), "m_obs": m_obs, "m_err_abs": err_abs,
+    # windows straddling the fixed M_turn: the part below it becomes a row of its own
+    turn = p.mass_turn_mj
+    split = (lo < turn) & (turn < hi)
+    extra = (np.flatnonzero(split), np.log(lo[split]), np.full(int(split.sum()), np.log(turn)))
+    lo = np.where(split, turn, lo)
+    return {"ln_lo": np.log(lo), "ln_hi": np.log(hi), "m_obs": m_obs, "m_err_abs": err_abs,
             "m_err_frac": frac, "phi1": np.clip(phi1, clip, np.pi - clip),
             "phi2": np.clip(phi2, clip, np.pi - clip), "phi_err_deg": phi_err,
-            "ambiguous": ambiguous, "weight": np.ones(n)}
-    n_pad = max(pad_to, pad_to * -(-n // pad_to)) if pad_to > 1 else n
-    dummy = {"ln_lo": 0.0, "ln_hi": 1.0, "m_obs": 1.5, "m_err_abs": 1.0, "m_err_frac": 0.0,
-             "phi1": 0.5, "phi2": 0.5, "phi_err_deg": 10.0, "ambiguous": 0.0, "weight": 0.0}
-    det = Detections(**{k: jnp.asarray(np.concatenate([np.asarray(v, dtype=float),
-                                                       np.full(n_pad - n, dummy[k])]))
-                        for k, v in cols.items()})
-    return PopulationData(cs, det)
+            "ambiguous": ambiguous, "weight": np.ones(n)}, extra
+
+
+def _sample_arrays(det_cols: dict, m_lim_h, p, where: str):
+    """Posterior samples (mass, Φ [rad], weight): samples below the host's detection limit or
+    outside [M_min, M_cap] get weight 0 (and a valid stand-in value, for finite gradients)."""
+    n = len(m_lim_h)
+    if n == 0:
+        return np.zeros((0, 1)), np.zeros((0, 1)), np.zeros((0, 1))
+    ms = np.asarray(det_cols["mass_samples"], dtype=float).reshape(n, -1)
+    phi = np.deg2rad(np.asarray(det_cols["phi_samples"], dtype=float).reshape(n, -1))
+    lo = np.maximum(m_lim_h, p.mass_min_mj)[:, None]
+    ok = (ms >= lo) & (ms <= p.mass_cap_mj)
+    for i in np.flatnonzero(~ok.any(axis=1)):
+        raise InputError(
+            f"{where}: row {i + 1}, column 'mass_samples': none of the {ms.shape[1]} samples "
+            f"lies in [host detection limit {m_lim_h[i]:.3g}, {p.mass_cap_mj:g}] M_J"
+        )
+    first = np.argmax(ok, axis=1)
+    stand_in = np.take_along_axis(ms, first[:, None], axis=1)
+    return np.where(ok, ms, stand_in), phi, ok.astype(float)
 
 
 __all__ = [
@@ -291,6 +382,7 @@ __all__ = [
     "log_likelihood",
     "log_mass_term",
     "log_phi_term",
+    "log_sample_term",
     "mass_function",
     "population_model",
     "prepare_data",

@@ -8,17 +8,22 @@ Given true hyperparameters Λ and a PRNG key:
 2. the detected planets (:func:`draw_detected`): planets arrive as a Poisson process of rate η
    per binary (the process the likelihood assumes), with masses from the mass function,
    P_p = k P_bin and orbit normals Fisher-distributed about the binary's (isotropic with
-   probability f_iso). By Poisson thinning, binary j has Poisson(η S(M_lim,j)) *detected*
+   probability f_iso). By Poisson thinning, binary j has Poisson(λ_j = η S(M_lim,j)) *detected*
    planets, with masses from the mass function above M_lim,j — the step criterion
    :func:`gaiacbp.selection.is_detected`, the same as in the forecast and the likelihood — and
-   Poisson(η (1 − S)) undetected ones, which are only counted;
+   Poisson(η (1 − S)) undetected ones, which are only counted. The detected ones are drawn as
+   their total n ~ Poisson(Σ_j λ_j) and n hosts drawn independently with probabilities
+   λ_j / Σ λ (inverse CDF): the same joint law as independent Poisson counts per binary, at
+   O(n log N) instead of N Poisson draws;
 3. measurements of each detected planet at its S/N = a_1,p √N_m / σ_m (:func:`measure`):
    mass error σ_M(M) = sqrt(σ_a² + (f M)²) with the astrometric part σ_a = √2 M/(S/N) (constant
    in M, as S/N ∝ M) and f = (2/3) σ_Mbin/M_bin (M_p ∝ M_bin^{2/3} at fixed a_1,p); the table
    gives ``mass_err`` = σ_M at the measured mass and ``mass_frac_err_sys`` = f;
    orbit-normal error 10° × 20/(S/N) as a Fisher scatter of the normal, the binary's
    normal 0.5°, fractional period error 0.002 × 20/(S/N). With ``nodes_resolved = false`` both
-   nodes are reported modulo 180°.
+   nodes are reported modulo 180°. With ``mock.posterior_samples = S`` > 0 each detection also
+   carries S posterior samples of (M_p, Φ) (:func:`_posterior_samples`), the sample format of
+   :mod:`gaiacbp.catalogue`.
 
 The same functions draw the posterior-predictive catalogues of :mod:`gaiacbp.predictive`.
 Arrays are padded to fixed sizes so that each stage compiles once per size class.
@@ -39,6 +44,7 @@ from .config import ModelConfig
 from .forecast import survey_sigma_m
 from .inclination import (
     kappa_from_sigma_deg,
+    mutual_inclination_candidates,
     normal_angles,
     orbit_normal,
     sample_fisher_about,
@@ -102,18 +108,22 @@ def survey_of(arrays: dict) -> Survey:
 
 
 @jax.jit
-def _detected_counts(key, eta, mf, m_lim, acc, valid):
+def _detection_rates(eta, mf, m_lim, acc, valid):
+    """Each binary's rate λ_j = η S(M_lim,j) of detected planets, and the expected number of
+    undetected ones."""
     s = jnp.where(acc, survival(m_lim, mf), 0.0)
-    k_d, k_u = jax.random.split(key)
-    n_det = jax.random.poisson(k_d, eta * s)
-    n_undet = jax.random.poisson(k_u, eta * jnp.sum(jnp.where(valid, 1.0 - s, 0.0)))
-    return n_det, n_undet
+    return eta * s, eta * jnp.sum(jnp.where(valid, 1.0 - s, 0.0))
 
 
 @partial(jax.jit, static_argnames=("n_pad",))
-def _detected_planets(key, n_det, mf, sigma_phi_deg, f_iso, m_lim, inc_b, node_b, *, n_pad):
-    host = jnp.repeat(jnp.arange(n_det.shape[0]), n_det, total_repeat_length=n_pad)
-    k_m, k_f, k_i, k_s = jax.random.split(key, 4)
+def _detected_planets(key, n_det, rate, mf, sigma_phi_deg, f_iso, m_lim, inc_b, node_b, *,
+                      n_pad):
+    k_h, k_m, k_f, k_i, k_s = jax.random.split(key, 5)
+    # hosts by inverse CDF of the rates; the first n_det rows are real (sorted by host)
+    cum = jnp.cumsum(rate)
+    real = jnp.arange(n_pad) < n_det
+    u = jnp.sort(jnp.where(real, jax.random.uniform(k_h, (n_pad,)), 2.0)) * cum[-1]
+    host = jnp.minimum(jnp.searchsorted(cum, u, side="right"), rate.shape[0] - 1)
     c_lo = cdf(m_lim[host], mf)
     u = c_lo + (1.0 - c_lo) * jax.random.uniform(k_m, (n_pad,))
     mass = quantile(u, mf)
@@ -146,10 +156,13 @@ def draw_detected(key, survey: Survey, arrays: dict, params: dict, model: ModelC
     n_sv = _pad(len(arrays["inc_bin"]), SURVEY_PAD)
     m_lim_p, acc_p = pad_rows(m_lim, n_sv, 1.0), pad_rows(acc, n_sv, False)
     valid = pad_rows(np.ones(len(m_lim), bool), n_sv, False)
-    n_det, n_undet = _detected_counts(k_c, params["eta"], mf, m_lim_p, acc_p, valid)
-    total = int(jnp.sum(n_det))
+    rate, rate_undetected = _detection_rates(params["eta"], mf, m_lim_p, acc_p, valid)
+    k_d, k_u = jax.random.split(k_c)
+    n_det = jax.random.poisson(k_d, jnp.sum(rate))
+    n_undet = jax.random.poisson(k_u, rate_undetected)
+    total = int(n_det)
     host, mass, n_p, z_b = _detected_planets(
-        k_p, n_det, mf, params["sigma_phi_deg"], p.isotropic_fraction, m_lim_p,
+        k_p, n_det, rate, mf, params["sigma_phi_deg"], p.isotropic_fraction, m_lim_p,
         pad_rows(arrays["inc_bin"], n_sv), pad_rows(arrays["node_bin"], n_sv),
         n_pad=_pad(total))
     host = np.asarray(host)[:total]
@@ -192,6 +205,43 @@ def _measure_core(key, m_bin, distance, sigma_m, n_meas, mass, period, normal, b
     }
 
 
+N_GRID = 256  # mass grid of the per-detection posterior sampler (cells of 1/16 σ_M)
+
+
+@partial(jax.jit, static_argnames=("n_samples", "resolved"))
+def _posterior_samples(key, obs: dict, *, n_samples: int, resolved: bool):
+    """Draws of (M_p [M_J], Φ [deg]) from each detection's posterior under the interim prior
+    of the sample format (uniform in M, isotropic orbit normal): M on a fine grid over
+    ±8σ of ∝ N(M^obs | M, σ_M(M)); the planet and binary normals Fisher-distributed about the
+    measured ones; with unresolved nodes either candidate Φ with probability ½."""
+    k_g, k_j, k_n, k_b, k_c = jax.random.split(key, 5)
+    m_obs, m_err, f = obs["mass"], obs["mass_err"], obs["mass_frac_err_sys"]
+    n, shape = m_obs.shape[0], (m_obs.shape[0], n_samples)
+    sig_a = jnp.sqrt(jnp.maximum(m_err**2 - (f * m_obs) ** 2, 1e-300))
+    half = 8.0 * jnp.hypot(sig_a, f * (m_obs + 8.0 * m_err))
+    lo = jnp.maximum(m_obs - half, 1e-6)
+    width = m_obs + half - lo
+    grid = lo[:, None] + width[:, None] * (jnp.arange(N_GRID) + 0.5) / N_GRID
+    sig = jnp.hypot(sig_a[:, None], f[:, None] * grid)
+    log_w = -0.5 * ((m_obs[:, None] - grid) / sig) ** 2 - jnp.log(sig)
+    cum = jnp.cumsum(jnp.exp(log_w - jnp.max(log_w, axis=1, keepdims=True)), axis=1)
+    cell = jax.vmap(partial(jnp.searchsorted, side="right"))(
+        cum, jax.random.uniform(k_g, shape) * cum[:, -1:])  # inverse CDF over the grid cells
+    cell = jnp.minimum(cell, N_GRID - 1)
+    mass = lo[:, None] + width[:, None] * (cell + jax.random.uniform(k_j, shape)) / N_GRID
+
+    def about(k, inc, node, err):
+        axis = orbit_normal(jnp.deg2rad(inc), jnp.deg2rad(node))
+        return sample_fisher_about(k, jnp.broadcast_to(axis[:, None, :], (n, n_samples, 3)),
+                                   kappa_from_sigma_deg(err)[:, None])
+
+    n_p = about(k_n, obs["inc_planet"], obs["node_planet"], obs["inc_planet_err"])
+    z_b = about(k_b, obs["inc_bin"], obs["node_bin"], obs["inc_bin_err"])
+    c1, c2 = mutual_inclination_candidates(*normal_angles(z_b), *normal_angles(n_p))
+    phi = c1 if resolved else jnp.where(jax.random.uniform(k_c, shape) < 0.5, c1, c2)
+    return mass, jnp.rad2deg(phi)
+
+
 def measure(key, planets: dict, survey: Survey, model: ModelConfig) -> dict:
     """Noisy measurements of detected planets (see the module docstring); arrays per planet."""
     h = planets["host"]
@@ -213,6 +263,12 @@ def measure(key, planets: dict, survey: Survey, model: ModelConfig) -> dict:
         model=model)
     order = ("mass", "mass_err", "mass_frac_err_sys", "period", "period_err", "inc_bin",
              "inc_bin_err", "node_bin", "inc_planet", "inc_planet_err", "node_planet", "snr")
+    n_post = model.mock.posterior_samples
+    if n_post > 0:  # a key of its own: the measurements do not depend on this setting
+        out["mass_samples"], out["phi_samples"] = _posterior_samples(
+            jax.random.fold_in(key, 1), out, n_samples=n_post,
+            resolved=model.mock.nodes_resolved)
+        order += ("mass_samples", "phi_samples")
     out = {k: np.asarray(out[k])[:nd] for k in order}
     out["nodes_resolved"] = np.full(nd, model.mock.nodes_resolved)
     return out
@@ -234,39 +290,29 @@ def padded_survey(survey: Survey, arrays: dict, model: ModelConfig, m_lim=None,
     return {k: jnp.asarray(pad_rows(v, n_sv, fill)) for k, (v, fill) in cols.items()}
 
 
-def _replicate_keys(key):
-    return jax.random.split(key, 3)
-
-
-def detected_total(key, params: dict, sv: dict, model: ModelConfig):
-    """The number of detected planets :func:`replicate` draws with the same key (jittable)."""
-    mf = mass_function(params, fixed_population(model))
-    n_det, _ = _detected_counts(_replicate_keys(key)[0], params["eta"], mf, sv["m_lim"],
-                                sv["acc"], sv["valid"])
-    return jnp.sum(n_det)
-
-
-def replicate(key, params: dict, sv: dict, *, model: ModelConfig, n_pad: int):
-    """One mock detection list on a padded survey (:func:`padded_survey`), jittable and
-    vmappable: drawn by the same functions as :func:`draw_detected` and :func:`measure`, with
-    ``n_pad`` rows (≥ :func:`detected_total`) and a mask of the real ones. Returns (columns, mask)."""
+def replicate(key, params: dict, n_det, sv: dict, *, model: ModelConfig, n_pad: int):
+    """``n_det`` detected planets and their measurements on a padded survey
+    (:func:`padded_survey`), jittable and vmappable: drawn by the same functions as
+    :func:`draw_detected` and :func:`measure`, in ``n_pad`` ≥ ``n_det`` rows with a mask of the
+    real ones. (The caller draws n_det ~ Poisson(N_exp).) Returns (columns, mask)."""
     p = model.planets
-    k_c, k_p, k_m = _replicate_keys(key)
+    k_p, k_m = jax.random.split(key)
     mf = mass_function(params, fixed_population(model))
-    n_det, _ = _detected_counts(k_c, params["eta"], mf, sv["m_lim"], sv["acc"], sv["valid"])
+    rate, _ = _detection_rates(params["eta"], mf, sv["m_lim"], sv["acc"], sv["valid"])
     host, mass, n_p, z_b = _detected_planets(
-        k_p, n_det, mf, params["sigma_phi_deg"], p.isotropic_fraction, sv["m_lim"],
+        k_p, n_det, rate, mf, params["sigma_phi_deg"], p.isotropic_fraction, sv["m_lim"],
         sv["inc_bin"], sv["node_bin"], n_pad=n_pad)
     obs = _measure_core(k_m, sv["m_bin"][host], sv["distance"][host], sv["sigma_m"][host],
                         sv["n_meas"][host], mass, p.period_ratio * sv["p_bin"][host], n_p, z_b,
                         model=model)
     obs["nodes_resolved"] = jnp.full(n_pad, model.mock.nodes_resolved)
-    return obs, jnp.arange(n_pad) < jnp.sum(n_det)
+    return obs, jnp.arange(n_pad) < n_det
 
 
 UNITS = {"mass": u.M_jup, "mass_err": u.M_jup, "period": u.day, "period_err": u.day,
          "inc_bin": u.deg, "inc_bin_err": u.deg, "node_bin": u.deg, "inc_planet": u.deg,
-         "inc_planet_err": u.deg, "node_planet": u.deg}
+         "inc_planet_err": u.deg, "node_planet": u.deg, "mass_samples": u.M_jup,
+         "phi_samples": u.deg}
 
 
 @jax.jit
@@ -340,5 +386,5 @@ def write_mock(mock: dict, out_dir: str | Path) -> list[Path]:
     return [out / "survey.ecsv", out / "detections.ecsv", out / "truth.json"]
 
 
-__all__ = ["detected_total", "draw_detected", "draw_mock", "draw_survey", "measure",
-           "padded_survey", "replicate", "survey_of", "write_mock"]
+__all__ = ["draw_detected", "draw_mock", "draw_survey", "measure", "padded_survey",
+           "replicate", "survey_of", "write_mock"]

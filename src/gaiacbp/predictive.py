@@ -28,7 +28,7 @@ from .likelihood import (
     prior_distribution,
     resolve_priors,
 )
-from .mock import PAD, detected_total, padded_survey, replicate
+from .mock import PAD, padded_survey, replicate
 from .selection import compress, expected_yield, padded_size
 
 PAPER_TOTAL = 516.0  # Sahlmann et al. (2015), Table 1: detections within 200 pc
@@ -47,17 +47,20 @@ def sample_prior(key, model: ModelConfig, n: int) -> dict[str, np.ndarray]:
     return out
 
 
+@jax.jit
+def _batched_yield(cs, eta, slope, m_max, fixed):
+    def one(e, a, m):
+        return expected_yield(cs, e, mass_function({"mass_slope": a, "mass_max_mj": m},
+                                                   fixed))[0]
+
+    return jax.vmap(one)(eta, slope, m_max)
+
+
 def batched_expected_yield(cs, params: dict, model: ModelConfig) -> np.ndarray:
     """N_exp for a batch of hyperparameter draws on a compressed survey."""
-    fixed = fixed_population(model)
-
-    def one(eta, slope, m_max):
-        mf = mass_function({"mass_slope": slope, "mass_max_mj": m_max}, fixed)
-        return expected_yield(cs, eta, mf)[0]
-
-    f = jax.jit(jax.vmap(one))
-    return np.asarray(f(jnp.asarray(params["eta"]), jnp.asarray(params["mass_slope"]),
-                        jnp.asarray(params["mass_max_mj"])))
+    return np.asarray(_batched_yield(cs, *(jnp.asarray(params[k], dtype=float)
+                                           for k in ("eta", "mass_slope", "mass_max_mj")),
+                                     fixed_population(model)))
 
 
 def mid_rank_quantile(samples: np.ndarray, value: float) -> float:
@@ -145,37 +148,32 @@ def catalogue_statistics(cols: dict, edges: dict) -> dict[str, np.ndarray]:
     return {k: np.asarray(v) for k, v in stats.items()}
 
 
-@partial(jax.jit, static_argnames=("model", "batch"))
-def _replicate_totals(keys, params, sv, *, model, batch):
-    return jax.lax.map(lambda a: detected_total(a[0], a[1], sv, model), (keys, params),
-                       batch_size=batch)
-
-
 @partial(jax.jit, static_argnames=("model", "n_pad", "batch"))
-def _replicate_statistics(keys, params, sv, edges, *, model, n_pad, batch):
+def _replicate_statistics(keys, params, n_det, sv, edges, *, model, n_pad, batch):
     def one(a):
-        obs, mask = replicate(a[0], a[1], sv, model=model, n_pad=n_pad)
+        obs, mask = replicate(a[0], a[1], a[2], sv, model=model, n_pad=n_pad)
         return _statistics(obs, mask.astype(float), edges)
 
-    return jax.lax.map(one, (keys, params), batch_size=batch)
+    return jax.lax.map(one, (keys, params, n_det), batch_size=batch)
 
 
-def posterior_predictive(key, draws: dict, survey, arrays: dict, model: ModelConfig,
+def posterior_predictive(key, draws: dict, survey, cs, arrays: dict, model: ModelConfig,
                          edges: dict, *, batch: int = 20) -> dict[str, np.ndarray]:
     """Replicated-catalogue statistics at each posterior draw (arrays with a leading draw axis).
 
-    One compiled pass counts each replicate's detections (to size the padding), a second draws
-    and summarises all replicates, ``batch`` at a time (:func:`gaiacbp.mock.replicate`).
+    ``cs`` is the survey compressed (``PopulationData.survey``): each replicate's count is
+    Poisson(N_exp) with N_exp from :func:`batched_expected_yield`; then one compiled pass draws
+    and summarises the replicates, ``batch`` at a time (:func:`gaiacbp.mock.replicate`).
     """
     sv = padded_survey(survey, arrays, model)
     n = len(draws["eta"])
-    keys = jax.random.split(key, n)
+    k_n, k_r = jax.random.split(key)
+    n_det = jax.random.poisson(k_n, jnp.asarray(batched_expected_yield(cs, draws, model)))
     params = {name: jnp.asarray(draws[name], dtype=float) for name in HYPERPARAMETERS}
-    batch = max(1, min(batch, n))
-    totals = _replicate_totals(keys, params, sv, model=model, batch=batch)
-    n_pad = padded_size(int(jnp.max(totals)), PAD)
-    stats = _replicate_statistics(keys, params, sv, {k: jnp.asarray(e) for k, e in edges.items()},
-                                  model=model, n_pad=n_pad, batch=batch)
+    n_pad = padded_size(int(jnp.max(n_det)), PAD)
+    stats = _replicate_statistics(jax.random.split(k_r, n), params, n_det, sv,
+                                  {k: jnp.asarray(e) for k, e in edges.items()},
+                                  model=model, n_pad=n_pad, batch=max(1, min(batch, n)))
     return {k: np.asarray(v) for k, v in stats.items()}
 
 

@@ -6,13 +6,15 @@ the compiled functions, so a second data set of the same (padded) shapes — the
 simulation-based-calibration replicate — runs without retracing or recompiling. Chains run in
 parallel when JAX has a device per chain (``jax.pmap``; on a CPU the CLI asks XLA for one
 device per chain), otherwise vectorised on one device (``jax.vmap``). Iterations run in chunks
-of ``chunk`` (one compiled ``lax.scan`` per chunk), which gives a progress bar at no cost.
+of equal length (one compiled ``lax.scan``, at most ``chunk`` iterations, dividing both the
+warm-up and the sampling phase), which gives a progress bar at no cost.
 
 The result holds the constrained draws (sample and deterministic sites) per chain and the
 sampler statistics under ArviZ's names: ``diverging``, ``n_steps``, ``tree_depth``,
 ``step_size``, ``acceptance_rate``, ``energy``, ``lp``.
 """
 
+import math
 import sys
 import time
 from dataclasses import dataclass
@@ -49,7 +51,7 @@ class NutsSampler:
                  chunk: int = 100):
         sm = model.sampler
         self.chains, self.warmup, self.samples = chains, warmup, samples
-        self.chunk = max(1, min(chunk, warmup + samples))
+        self.chunk = _chunk_length(warmup, samples, chunk)
         self.parallel = chains > 1 and jax.local_device_count() >= chains
         self.kernel = NUTS(partial(population_model, fixed=fixed_population(model),
                                    priors=resolve_priors(model)),
@@ -58,27 +60,21 @@ class NutsSampler:
         lift = (partial(jax.pmap, in_axes=(0, None)) if self.parallel
                 else lambda f: jax.jit(jax.vmap(f, in_axes=(0, None))))
         self._init = lift(self._init_one)
-        self._advance = {}  # chunk length -> compiled chunk
-        self._lift = lift
+        self._advance = lift(self._advance_one)
 
     def _init_one(self, key, data):
         return self.kernel.init(key, self.warmup, None, model_args=(data,), model_kwargs={})
 
-    def _chunk_fn(self, n: int):
-        if n not in self._advance:
-            kernel = self.kernel
+    def _advance_one(self, state, data):
+        """``chunk`` NUTS iterations of one chain: the new state, the draws and statistics."""
+        kernel = self.kernel
+        post = kernel.postprocess_fn((data,), {})
 
-            def advance(state, data):
-                post = kernel.postprocess_fn((data,), {})
+        def step(s, _):
+            s = kernel.sample(s, (data,), {})
+            return s, (post(s.z), _stats(s))
 
-                def step(s, _):
-                    s = kernel.sample(s, (data,), {})
-                    return s, (post(s.z), _stats(s))
-
-                return jax.lax.scan(step, state, None, length=n)
-
-            self._advance[n] = self._lift(advance)
-        return self._advance[n]
+        return jax.lax.scan(step, state, None, length=self.chunk)
 
     def run(self, key, data, *, progress: bool | None = None) -> NutsResult:
         """Warm-up and sampling on prepared data (:func:`gaiacbp.likelihood.prepare_data`)."""
@@ -91,27 +87,31 @@ class NutsSampler:
         bar = _progress_bar(total, self.chains, self.parallel) if progress else None
         draws, stats = [], []
         done = 0
-        while done < total:
-            # chunks never straddle the end of warm-up, so draws are whole chunks
-            edge = self.warmup if done < self.warmup else total
-            n = min(self.chunk, edge - done)
-            state, (z, st) = self._chunk_fn(n)(state, data)
+        while done < total:  # the chunk length divides both phases
+            state, (z, st) = self._advance(state, data)
             if done >= self.warmup:
                 draws.append(z)
                 stats.append(st)
-            done += n
+            done += self.chunk
             if bar is not None:
                 jax.block_until_ready(state.i)
                 bar.set_description_str("warmup" if done < self.warmup else "sample")
                 bar.set_postfix_str(f"step size {float(np.mean(st['step_size'][:, -1])):.3g}, "
                                     f"{float(np.mean(st['n_steps'])):.1f} steps/it")
-                bar.update(n)
+                bar.update(self.chunk)
         if bar is not None:
             bar.close()
         samples = _concat_draws(draws) if draws else {}
         stats = _concat_draws(stats) if stats else {}
         samples, stats = jax.device_get((samples, stats))
         return NutsResult(samples, stats, time.perf_counter() - t0)
+
+
+def _chunk_length(warmup: int, samples: int, target: int) -> int:
+    """The largest length ≤ ``target`` dividing both phases: every chunk then has the same
+    length, so the chunk compiles once."""
+    g = math.gcd(warmup, samples)
+    return max(d for d in range(1, min(target, g) + 1) if g % d == 0)
 
 
 def _stats(s) -> dict:
@@ -134,7 +134,7 @@ def _progress_bar(total: int, chains: int, parallel: bool):
            f"{chains} chains {'in parallel' if parallel else 'vectorised'}")
     return tqdm(total=total, file=sys.stderr, desc="warmup",
                 bar_format="{desc} |{bar:20}| {n}/{total} [{elapsed}<{remaining}] "
-                           + how + " {postfix}")
+                           + how + "{postfix}")
 
 
 __all__ = ["NutsResult", "NutsSampler"]

@@ -1,11 +1,11 @@
 r"""Simulation-based calibration (Talts et al. 2018) of the population inference.
 
 One replicate: draw Λ* from the prior, a mock catalogue at Λ* (:func:`gaiacbp.mock.draw_mock`),
-fit it (:class:`gaiacbp.sampler.NutsSampler`), and record for each hyperparameter the rank of Λ* among
-L thinned posterior draws and whether Λ* lies inside the central 50% and 90% intervals. Over
-many replicates the ranks are uniform on {0, …, L} and the intervals cover at their nominal
-rates when the inference is calibrated; :func:`summarize_sbc` reports the coverages with their
-binomial 2σ bands and a χ² test of rank uniformity.
+fit it (:class:`gaiacbp.sampler.NutsSampler`), and record for each hyperparameter the rank of
+Λ* among L thinned posterior draws and whether Λ* lies inside the central 50% and 90%
+intervals. Over many replicates the ranks are uniform on {0, …, L} and the intervals cover at
+their nominal rates when the inference is calibrated; :func:`summarize_sbc` reports the
+coverages with their binomial 2σ bands and a χ² test of rank uniformity.
 """
 
 import math
