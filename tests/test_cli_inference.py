@@ -119,6 +119,31 @@ def test_fit_empty_detection_list(mock_dir, tmp_path):
     assert out.is_file()
 
 
+def test_fit_posterior_samples(tmp_path):
+    """A mock whose detections carry posterior samples fits from the samples; the posterior
+    agrees with the fit of the same detections' Gaussian summaries (shared seed: identical
+    measurements) to within half its width (short chains: Monte-Carlo error ~0.1 sd)."""
+    d = tmp_path / "mock"
+    rc, _, err = run_cli(["mock", *SETS, "--set", "mock.posterior_samples=400", "--seed", "1",
+                          "--out", d])
+    assert rc == 0, err
+    t = QTable.read(d / "detections.ecsv")
+    assert t["mass_samples"].shape == (len(t), 400)
+    rc, out, err = run_cli(["fit", d / "detections.ecsv", "--survey", d / "survey.ecsv",
+                            "--out", tmp_path / "s.nc", *FIT_SHORT])
+    assert rc == 0, err
+    from_samples = json.loads(out)
+    del t["mass_samples"], t["phi_samples"]
+    write_table(t, tmp_path / "summaries.ecsv")
+    rc, out, err = run_cli(["fit", tmp_path / "summaries.ecsv", "--survey", d / "survey.ecsv",
+                            "--out", tmp_path / "g.nc", *FIT_SHORT])
+    assert rc == 0, err
+    from_summaries = json.loads(out)
+    for name in HYPER:
+        a, b = from_samples[name], from_summaries[name]
+        assert abs(a["mean"] - b["mean"]) < 0.5 * max(a["sd"], b["sd"]), (name, a, b)
+
+
 # --- prior predictive -----------------------------------------------------------------------
 
 def test_prior_predictive_json():

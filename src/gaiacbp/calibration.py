@@ -10,7 +10,8 @@ reproduces Table 1's r̄_det per shell:
 The bounds stay at the paper's hard 0.31 and 30 M_J (M_max = M_cap = 30). The synthetic
 binaries are drawn once (fixed seed) and compressed per shell; each trial θ then costs one
 :func:`gaiacbp.selection.detection_sum`. The minimiser is a coarse grid followed by BFGS in
-(c, ln M_turn, a). This is the one place where the model is fitted to the reference numbers.
+(c, ln M_turn, a), restarted where its line search stalls. This is the one place where the
+model is fitted to the reference numbers.
 """
 
 import itertools
@@ -37,7 +38,8 @@ def calibrate_mass_function(model: ModelConfig, r_det_ref, *, seed: int | None =
                             turn_slopes=(0.5, 1.0, 2.0, 3.0, 4.0, 6.0),
                             turn_masses=(0.4, 0.6, 0.9, 1.3, 2.0, 3.0),
                             slopes=(-0.8, -0.5, -0.31, -0.15, 0.0, 0.3)) -> dict:
-    """Fit (c, M_turn, a) to the reference r̄_det per shell; returns the fit and residuals."""
+    """Fit (c, M_turn, a) to the reference r̄_det per shell; returns the fit and residuals
+    (``success``: BFGS converged, after up to three restarts from where it stopped)."""
     p = model.planets
     _, sample = run_forecast(model, seed=seed, return_sample=True)
     plan = plan_shells(model)
@@ -57,7 +59,12 @@ def calibrate_mass_function(model: ModelConfig, r_det_ref, *, seed: int | None =
     grid = [np.array([c, np.log(m), a])
             for c, m, a in itertools.product(turn_slopes, turn_masses, slopes)]
     start = min(grid, key=lambda th: float(loss(jnp.asarray(th))))
-    res = jax.jit(lambda x0: minimize(loss, x0, method="BFGS"))(jnp.asarray(start))
+    solve = jax.jit(lambda x0: minimize(loss, x0, method="BFGS"))
+    res = solve(jnp.asarray(start))
+    for _ in range(3):  # BFGS may stop on its line search (status 3) in the flat valley: restart
+        if res.success:
+            break
+        res = solve(res.x)
     th = np.asarray(res.x)
     resid = np.asarray(r_det(res.x) - ref)
     return {

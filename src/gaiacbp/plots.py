@@ -200,6 +200,8 @@ def plot_count_predictive(n_expected, n_drawn, path, *, marks=(), title=""):
         ax.axvline(v, color="k", ls="--", lw=1)
         ax.annotate(label, (v, ax.get_ylim()[1] * 0.9), rotation=90, ha="right", fontsize=8)
     ax.set_xscale("symlog", linthresh=1.0)
+    # counts are ≥ 0: no negative half of the symlog axis; every mark in view
+    ax.set_xlim(0.0, max([bins[-1], *(1.2 * v for _, v in marks)]))
     ax.set_xlabel("detections within the survey")
     ax.set_ylabel("prior draws")
     ax.set_title(title)
