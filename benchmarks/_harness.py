@@ -54,3 +54,23 @@ def run_worker(script: str, args: list[str]) -> list[dict]:
         sys.stderr.write(proc.stderr)
         raise SystemExit(f"benchmark worker {' '.join(args)} failed (exit {proc.returncode})")
     return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def machine_info() -> dict:
+    """Versions, platform, cores, devices and the load average, for a benchmark's header."""
+    import platform
+
+    import numpy as np
+
+    dev = jax.devices()[0]
+    return {
+        "python": platform.python_version(),
+        "jax": jax.__version__,
+        "numpy": np.__version__,
+        "platform": platform.platform(),
+        "cpu_count": os.cpu_count(),
+        "device": f"{dev.platform}:{dev.device_kind}",
+        "n_devices": jax.local_device_count(),
+        "x64": bool(jax.config.jax_enable_x64),
+        "load_avg_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
+    }

@@ -38,14 +38,18 @@ jax.config.update("jax_enable_x64", True)
 
 import argparse  # noqa: E402
 import json  # noqa: E402
-import os  # noqa: E402
-import platform  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 
 import jax.numpy as jnp  # noqa: E402
-import numpy as np  # noqa: E402
-from _harness import block, peak_rss_mb, rss_mb, run_worker, time_calls  # noqa: E402
+from _harness import (  # noqa: E402
+    block,
+    machine_info,
+    peak_rss_mb,
+    rss_mb,
+    run_worker,
+    time_calls,
+)
 
 DEFAULT_SIZES = (10_000, 100_000, 1_000_000)
 
@@ -181,20 +185,6 @@ def _fmt_table(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
-def _machine() -> dict:
-    dev = jax.devices()[0]
-    return {
-        "python": platform.python_version(),
-        "jax": jax.__version__,
-        "numpy": np.__version__,
-        "platform": platform.platform(),
-        "cpu_count": os.cpu_count(),
-        "device": f"{dev.platform}:{dev.device_kind}",
-        "x64": bool(jax.config.jax_enable_x64),
-        "load_avg_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
-    }
-
-
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -217,7 +207,7 @@ def main(argv=None) -> None:
         print(json.dumps(rows))
         return
 
-    machine = _machine()
+    machine = machine_info()
     print("gaiacbp forecast / selection benchmark — "
           f"{machine['device']}, {machine['cpu_count']} CPU cores, jax {machine['jax']}, "
           f"float64={machine['x64']}; median of {args.repeats} calls; "

@@ -53,13 +53,19 @@ jax.config.update("jax_enable_x64", True)
 import argparse  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
-import platform  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
-from _harness import block, peak_rss_mb, rss_mb, run_worker, time_calls  # noqa: E402
+from _harness import (  # noqa: E402
+    block,
+    machine_info,
+    peak_rss_mb,
+    rss_mb,
+    run_worker,
+    time_calls,
+)
 
 DEFAULT_SIZES = (10_000, 100_000, 1_000_000)
 DEFAULT_COUNTS = (50, 200, 500, 2000)
@@ -305,21 +311,6 @@ def _fmt_fit(r: dict) -> str:
     return "\n".join(out)
 
 
-def _machine() -> dict:
-    dev = jax.devices()[0]
-    return {
-        "python": platform.python_version(),
-        "jax": jax.__version__,
-        "numpy": np.__version__,
-        "platform": platform.platform(),
-        "cpu_count": os.cpu_count(),
-        "device": f"{dev.platform}:{dev.device_kind}",
-        "n_devices": jax.local_device_count(),
-        "x64": bool(jax.config.jax_enable_x64),
-        "load_avg_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
-    }
-
-
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -352,7 +343,7 @@ def main(argv=None) -> None:
         print(json.dumps(rows))
         return
 
-    machine = _machine()
+    machine = machine_info()
     print("gaiacbp likelihood / fit benchmark — "
           f"{machine['device']} x {machine['n_devices']}, {machine['cpu_count']} CPU cores, "
           f"jax {machine['jax']}, float64={machine['x64']}; median of {args.repeats} calls; "
