@@ -42,14 +42,7 @@ import sys  # noqa: E402
 import time  # noqa: E402
 
 import jax.numpy as jnp  # noqa: E402
-from _harness import (  # noqa: E402
-    block,
-    machine_info,
-    peak_rss_mb,
-    rss_mb,
-    run_worker,
-    time_calls,
-)
+from _harness import block, machine_info, peak_rss_mb, rss_mb, run_worker, time_calls  # noqa: E402, I001
 
 DEFAULT_SIZES = (10_000, 100_000, 1_000_000)
 
