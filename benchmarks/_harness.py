@@ -74,3 +74,14 @@ def machine_info() -> dict:
         "x64": bool(jax.config.jax_enable_x64),
         "load_avg_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
     }
+
+
+def write_json(target: str, payload: dict) -> None:
+    """``payload`` as indented JSON to the file ``target``, or to stdout for ``-``."""
+    text = json.dumps(payload, indent=2)
+    if target == "-":
+        print(text)
+    else:
+        with open(target, "w") as fh:
+            fh.write(text + "\n")
+        print(f"wrote {target}")

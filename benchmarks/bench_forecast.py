@@ -42,7 +42,7 @@ import sys  # noqa: E402
 import time  # noqa: E402
 
 import jax.numpy as jnp  # noqa: E402
-from _harness import block, machine_info, peak_rss_mb, rss_mb, run_worker, time_calls  # noqa: E402, I001
+from _harness import block, machine_info, peak_rss_mb, rss_mb, run_worker, time_calls, write_json  # noqa: E402
 
 DEFAULT_SIZES = (10_000, 100_000, 1_000_000)
 
@@ -213,14 +213,7 @@ def main(argv=None) -> None:
         rows += run_worker(__file__, [*job, "--repeats", str(args.repeats)])
     print(_fmt_table(rows))
     if args.json:
-        payload = json.dumps({"machine": machine, "repeats": args.repeats, "results": rows},
-                             indent=2)
-        if args.json == "-":
-            print(payload)
-        else:
-            with open(args.json, "w") as fh:
-                fh.write(payload + "\n")
-            print(f"wrote {args.json}")
+        write_json(args.json, {"machine": machine, "repeats": args.repeats, "results": rows})
 
 
 if __name__ == "__main__":

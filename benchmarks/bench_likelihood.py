@@ -58,7 +58,7 @@ import tempfile  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
-from _harness import block, machine_info, peak_rss_mb, rss_mb, run_worker, time_calls  # noqa: E402, I001
+from _harness import block, machine_info, peak_rss_mb, rss_mb, run_worker, time_calls, write_json  # noqa: E402
 
 DEFAULT_SIZES = (10_000, 100_000, 1_000_000)
 DEFAULT_COUNTS = (50, 200, 500, 2000)
@@ -360,14 +360,8 @@ def main(argv=None) -> None:
     load_end = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     print(f"load average at the end: {load_end}")
     if args.json:
-        payload = json.dumps({"machine": machine, "load_avg_end": load_end,
-                              "repeats": args.repeats, "results": rows}, indent=2)
-        if args.json == "-":
-            print(payload)
-        else:
-            with open(args.json, "w") as fh:
-                fh.write(payload + "\n")
-            print(f"wrote {args.json}")
+        write_json(args.json, {"machine": machine, "load_avg_end": load_end,
+                               "repeats": args.repeats, "results": rows})
 
 
 if __name__ == "__main__":

@@ -149,22 +149,18 @@ def draw_detected(key, survey: Survey, arrays: dict, params: dict, model: ModelC
     ``binary_normal``, ``phi`` [rad] and the count of undetected planets ``n_undetected``.
     """
     p = model.planets
-    if m_lim is None:
-        m_lim, acc = mass_limits_padded(survey, model)
+    sv = padded_survey(survey, arrays, model, m_lim, acc)
     mf = mass_function(params, fixed_population(model))
     k_c, k_p = jax.random.split(key)
-    n_sv = _pad(len(arrays["inc_bin"]), SURVEY_PAD)
-    m_lim_p, acc_p = pad_rows(m_lim, n_sv, 1.0), pad_rows(acc, n_sv, False)
-    valid = pad_rows(np.ones(len(m_lim), bool), n_sv, False)
-    rate, rate_undetected = _detection_rates(params["eta"], mf, m_lim_p, acc_p, valid)
+    rate, rate_undetected = _detection_rates(params["eta"], mf, sv["m_lim"], sv["acc"],
+                                             sv["valid"])
     k_d, k_u = jax.random.split(k_c)
     n_det = jax.random.poisson(k_d, jnp.sum(rate))
     n_undet = jax.random.poisson(k_u, rate_undetected)
     total = int(n_det)
     host, mass, n_p, z_b = _detected_planets(
-        k_p, n_det, rate, mf, params["sigma_phi_deg"], p.isotropic_fraction, m_lim_p,
-        pad_rows(arrays["inc_bin"], n_sv), pad_rows(arrays["node_bin"], n_sv),
-        n_pad=_pad(total))
+        k_p, n_det, rate, mf, params["sigma_phi_deg"], p.isotropic_fraction, sv["m_lim"],
+        sv["inc_bin"], sv["node_bin"], n_pad=_pad(total))
     host = np.asarray(host)[:total]
     n_p, z_b = np.asarray(n_p)[:total], np.asarray(z_b)[:total]
     phi = np.arccos(np.clip(np.sum(n_p * z_b, axis=-1), -1.0, 1.0))
@@ -277,7 +273,7 @@ def measure(key, planets: dict, survey: Survey, model: ModelConfig) -> dict:
 def padded_survey(survey: Survey, arrays: dict, model: ModelConfig, m_lim=None,
                   acc=None) -> dict:
     """The survey's per-binary arrays padded to a multiple of SURVEY_PAD rows (padding rows are
-    inaccessible), for :func:`replicate`."""
+    inaccessible), for :func:`draw_detected` and :func:`replicate`."""
     if m_lim is None:
         m_lim, acc = mass_limits_padded(survey, model)
     n = len(m_lim)
