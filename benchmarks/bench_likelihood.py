@@ -310,6 +310,7 @@ def _fmt_fit(r: dict) -> str:
 
 
 def main(argv=None) -> None:
+    global MODEL_FILE
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sizes", type=int, nargs="*", default=list(DEFAULT_SIZES),
@@ -322,7 +323,7 @@ def main(argv=None) -> None:
                     help="timed calls after the first one, median reported (>= 10)")
     ap.add_argument("--skip-fit", action="store_true", help="skip the full NUTS fit")
     ap.add_argument("--json", metavar="PATH", help="also write the results as JSON ('-': stdout)")
-    ap.add_argument("--model", default=MODEL_FILE,
+    ap.add_argument("--model", default="default.toml",
                     help="inference model under models/inference/ (default: %(default)s; "
                          "periods.toml: the period-ratio population)")
     # internal worker modes
@@ -333,7 +334,6 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     if args.repeats < 10:
         ap.error("--repeats must be >= 10")
-    global MODEL_FILE
     MODEL_FILE = args.model
 
     if args.worker_fit or args.worker_survey is not None:  # one case, JSON on the last line

@@ -546,3 +546,62 @@ def test_period_samples_catalogue():
         print(f"\nΔ ln L samples {d_samples:.3f}, summaries {d_summary:.3f}", end="")
         assert abs(d_summary) > 5.0
         assert d_samples == pytest.approx(d_summary, abs=0.5)
+
+
+# --- the command line ------------------------------------------------------------------------
+
+def _run_cli(argv):
+    import contextlib
+    import io
+
+    from gaiacbp.cli.main import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = main([str(a) for a in argv])
+    return rc, out.getvalue(), err.getvalue()
+
+
+def test_cli_mock_with_periods(tmp_path):
+    """``gaiacbp mock --model periods.toml`` draws k per planet: the survey has e_bin, the truth
+    each planet's k and k_crit, and the forecast variant runs from the command line."""
+    import json
+
+    rc, out, err = _run_cli(["mock", "--model", MODEL_PATH, *sum((["--set", s] for s in MOCK_SETS),
+                                                                  []), "--seed", "3", "--out",
+                             tmp_path / "m", "--json"])
+    assert rc == 0, err
+    info = json.loads(out)
+    assert info["hyperparameters"]["period_ratio_slope"] == -1.0
+    truth = json.loads((tmp_path / "m" / "truth.json").read_text())
+    assert all(d["k_crit"] <= d["period_ratio"] for d in truth["detections"])
+    from astropy.table import Table
+
+    assert "e_bin" in Table.read(tmp_path / "m" / "survey.ecsv").colnames
+
+
+@pytest.mark.slow
+def test_cli_fit_reports_the_period_slope(tmp_path):
+    """``gaiacbp fit --model periods.toml`` on a periods mock: period_ratio_slope with the other
+    four in the table and in --json, and the k/k_crit panel in the posterior predictive."""
+    import json
+
+    import arviz as az
+
+    sets = sum((["--set", s] for s in MOCK_SETS), [])
+    rc, _, err = _run_cli(["mock", "--model", MODEL_PATH, *sets, "--seed", "3", "--out",
+                           tmp_path / "m"])
+    assert rc == 0, err
+    d = tmp_path / "m"
+    args = ["fit", d / "detections.ecsv", "--survey", d / "survey.ecsv", "--model", MODEL_PATH,
+            *sets, "--chains", "2", "--warmup", "150", "--samples", "150"]
+    rc, out, err = _run_cli([*args, "--out", d / "post.nc", "--json"])
+    assert rc == 0, err
+    summary = json.loads(out)
+    assert set(summary) == {"eta", "mass_slope", "mass_max_mj", "sigma_phi_deg",
+                            "period_ratio_slope"}
+    idata = az.from_netcdf(str(d / "post.nc"))
+    assert "hist_ratio" in idata.posterior_predictive and "hist_ratio" in idata.observed_data
+    rc, out, err = _run_cli([*args, "--out", d / "post2.nc"])
+    assert rc == 0, err
+    assert "period_ratio_slope" in out

@@ -508,7 +508,8 @@ def _prepare_period_data(survey: Survey, host_index, det_cols: dict, model: Mode
 
     index, b_lo, b_hi = band
     n_b = len(index)
-    n_b_pad = padded_size(n_b, X_PAD) if pad_to > 1 else n_b
+    # padded (pad_to > 1, e.g. SBC): powers of two from 32, so that few shapes need compiling
+    n_b_pad = max(X_PAD, 1 << max(n_b - 1, 0).bit_length()) if pad_to > 1 else n_b
     fill = np.ones(n_b_pad - n_b)
     terms = PeriodTerms(
         **{k: pad(v, pd[k]) for k, v in rows.items()},
