@@ -16,8 +16,8 @@ resident memory is its own:
   200-pc forecast (``run_forecast``), so that the survey expects < 0.1 false detections;
   ``false_alarm_threshold`` extrapolates the exponential tail of the top 10% of the nulls. The
   extrapolation is checked on held-out nulls: the tail fitted to one half predicts the
-  thresholds at FAP = 10⁻² and 10⁻³, whose exceedances in the other half are counted
-  (binomial errors).
+  thresholds at FAP = 10⁻² and 10⁻³, whose exceedances in the other half are counted, and the
+  other way round, so that every null is counted once (binomial errors).
 * ``snr`` — binaries with a planet at P_p = 6 P_bin (P_bin 10–150 d), the planet mass set for
   an analytic S/N = a₁,ₚ √N / σ log-uniform in 3–100 (capped at 80 M_J): Δχ²_planet against
   (S/N)², the fit Δχ² ≈ c (S/N)² + d, and the recovered planet period and mass errors in S/N
@@ -192,18 +192,24 @@ def threshold_summary(nulls: dict, n_bin_survey: float) -> dict:
     d = np.asarray(nulls["dchi2_binaries"])
     fap = 1.0 / (10.0 * n_bin_survey)
     th = false_alarm_threshold(d, fap)
-    half = d.size // 2
-    fit_half = [false_alarm_threshold(d[:half], p) for p in (1e-2, 1e-3)]
-    held = d[half:]
-    holdout = [{"fap": h.fap, "threshold": h.value, "expected": h.fap * held.size,
-                "observed": int(np.sum(held > h.value)),
-                "binomial_sd": float(np.sqrt(held.size * h.fap * (1 - h.fap)))}
-               for h in fit_half]
+    # two-fold check of the extrapolation: the tail fitted to one half predicts the thresholds
+    # at FAP 1e-2 and 1e-3, whose exceedances are counted in the other half, and vice versa,
+    # so that every null is counted once
+    halves = (d[: d.size // 2], d[d.size // 2:])
+    holdout = []
+    for p in (1e-2, 1e-3):
+        fits = [false_alarm_threshold(h, p) for h in halves]
+        observed = sum(int(np.sum(halves[1 - k] > fits[k].value)) for k in (0, 1))
+        holdout.append({"fap": p, "threshold": [f.value for f in fits], "expected": p * d.size,
+                        "observed": observed,
+                        "observed_fap": observed / d.size,
+                        "binomial_sd": float(np.sqrt(d.size * p * (1 - p)))})
     levels = [20.0, 30.0, 40.0, th.value]
     exceed = {f"{x:.1f}": int(np.sum(d > x)) for x in levels}
     ds = np.asarray(nulls["dchi2_singles"])
     th_s = false_alarm_threshold(ds, fap) if ds.size >= 200 else None
     return {"n_bin_survey": n_bin_survey, "fap": fap, "threshold": th._asdict(),
+            "expected_false_detections": fap * n_bin_survey,
             "holdout": holdout, "exceedances": exceed,
             "quantiles": dict(zip(("50%", "90%", "99%", "99.9%", "max"),
                                   np.quantile(d, [0.5, 0.9, 0.99, 0.999, 1.0]).tolist(),
@@ -255,6 +261,8 @@ def main(argv=None) -> None:
     ap.add_argument("--repeats", type=int, default=10, help="timed single-system calls")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--skip-single", action="store_true")
+    ap.add_argument("--only-single", action="store_true",
+                    help="time the single system only (for a quiet moment)")
     ap.add_argument("--n-bin-survey", type=float, default=None,
                     help="accessible binaries of the survey (default: run the fiducial forecast)")
     ap.add_argument("--json", metavar="PATH", help="also write the results as JSON ('-': stdout)")
@@ -285,6 +293,10 @@ def main(argv=None) -> None:
               f"per cascade {1e3 * r['eval_s']:.1f} ms wall (min {1e3 * r['eval_min_s']:.1f}), "
               f"{1e3 * r.get('eval_cpu_s', float('nan')):.1f} ms CPU, "
               f"load {r['load_avg_1min']:.2f}")
+    if args.only_single:
+        if args.json:
+            write_json(args.json, results)
+        return
     r = run_worker(here, ["--worker", "nulls", str(args.n_null), str(args.n_single),
                           "--chunk", str(args.chunk), "--seed", str(args.seed)])[0]
     results["nulls"] = {k: v for k, v in r.items() if not k.startswith(("dchi2", "ecc_"))}
@@ -301,8 +313,10 @@ def main(argv=None) -> None:
           f"Δχ² > {t['value']:.1f} ± {t['error']:.1f} (tail above {t['u']:.1f}, scale "
           f"{t['scale']:.2f}, {t['n_tail']} of {t['n_null']} nulls; {t['n_above']} nulls above)")
     for h in th["holdout"]:
-        print(f"  held-out check FAP {h['fap']:.0e}: threshold {h['threshold']:.1f}, "
-              f"{h['observed']} above vs {h['expected']:.1f} ± {h['binomial_sd']:.1f} expected")
+        print(f"  held-out check FAP {h['fap']:.0e}: thresholds "
+              + " / ".join(f"{x:.1f}" for x in h["threshold"])
+              + f", {h['observed']} above vs {h['expected']:.1f} ± {h['binomial_sd']:.1f} "
+              f"expected (observed FAP {h['observed_fap']:.2e})")
     print(f"  null quantiles: {th['quantiles']}")
     if th["singles_threshold"]:
         print(f"  single stars: Δχ² > {th['singles_threshold']['value']:.1f} at the same FAP")

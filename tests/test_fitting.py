@@ -5,6 +5,8 @@ without one) at sky positions with 60–96 DR4 transits is fitted once per sessi
 compilation) and shared by the tests below.
 """
 
+from pathlib import Path
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -240,6 +242,19 @@ def test_planet_free_systems_stay_below_any_sensible_threshold(batch):
     for i in np.flatnonzero(IS_BIN & ~HAS_PL):
         o = true_orbits(batch, i)
         assert abs(r.one.period_day[i, 0] / o.binary.period_day - 1) < 0.005
+
+
+def test_eccentric_one_year_binary_is_not_a_planet():
+    """A planet-free binary at P ≈ 1 yr, e = 0.58 (tests/data/README.md): its circular
+    periodogram peaks a grid step off its period, where the old one-orbit fit stalled at
+    e ≈ 0.05 (χ²₁ = 302 for 147 transits) and the second orbit took the eccentricity's
+    harmonic, Δχ² = 105 — a false detection at any survey threshold."""
+    d = np.load(Path(__file__).parent / "data" / "null_binary_eccentric_one_year.npz")
+    r = fit_cascade(d["t_day"], d["psi"], d["parallax_factor"], d["w_mas"], d["sigma_mas"])
+    assert abs(r.one.period_day[0] / d["p_bin_day"] - 1) < 0.01
+    assert abs(r.one.ecc[0] - d["e_bin"]) < 0.05
+    assert r.one.chi2 < d["t_day"].size + 3 * np.sqrt(2 * d["t_day"].size)
+    assert r.delta_chi2_planet < 45
 
 
 def test_two_orbit_model_is_hierarchical_and_ordered(batch):

@@ -7,6 +7,7 @@ turn orbits into mutual inclinations (``population.inclination``) and injection-
 systems from the binary population; it never imports ``config`` or anything later.
 """
 
+from .detection import SURVEY_FAP, Solution, snapped_span, solve_sources
 from .epochs import (
     EpochBatch,
     Epochs,
@@ -54,6 +55,14 @@ from .model import (
     system_orbits,
     t_peri_from_phase,
     thiele_innes,
+)
+from .posterior import (
+    EpochData,
+    PosteriorSamples,
+    detection_table,
+    laplace_posterior,
+    mutual_inclinations,
+    nuts_posterior,
 )
 from .scanning import (
     DR4_LOSS_FRACTION,
@@ -120,6 +129,17 @@ __all__: list[str] = [
     "thiele_innes",
     "transit_sigma_mas",
     "trial_periods",
+    # detection, posterior: source-by-source solutions, thresholds, epoch-level posteriors
+    "SURVEY_FAP",
+    "EpochData",
+    "PosteriorSamples",
+    "Solution",
+    "detection_table",
+    "laplace_posterior",
+    "mutual_inclinations",
+    "nuts_posterior",
+    "snapped_span",
+    "solve_sources",
     # epochs: the per-transit container, DR4 / ECSV epoch files
     "EpochBatch",
     "EpochTable",

@@ -15,7 +15,8 @@ single star; unknown masses allowed) — :func:`solve_sources`
    m₀ the fitted model without the planet (the one-orbit model for a binary; for a single star
    m₀ = 0 serves, since every model contains the five astrometric parameters and least squares
    projects them out of each χ² exactly), fitted by the same cascade. The threshold x with
-   P(Δχ²_null > x) = ``fap`` comes from the exponential tail of the nulls
+   P(Δχ²_null > x) = ``fap`` (default :data:`SURVEY_FAP`, < 1 false detection in the fiducial
+   200-pc survey) comes from the exponential tail of the nulls
    (:func:`.fitting.false_alarm_threshold`, tail fraction max(0.1, 12/n_null) so that at least
    12 nulls define the tail); detected ⇔ Δχ² > x.
 3. gives errors from the Laplace approximation (:func:`.posterior.laplace_posterior`) of the
@@ -69,6 +70,12 @@ MIN_TRANSITS = 14  # the two-orbit model has 13 linear parameters
 # (2005.5 d, astrometry.scanning.WINDOWS), DR5 to 2025-01-15 (3826.6 d)
 SPAN_LADDER_DAY = (1040.0, 2010.0, 3830.0)
 N_PARAMS = {"five_param": 5, "one_orbit": 12, "two_orbits": 19}
+# The default false-alarm probability per source: the fiducial 200-pc survey (the packaged
+# Sahlmann et al. 2015 model) has N_bin = 37,813 accessible binaries
+# (``run_forecast(load_model()).n_bin_acc_total``), so 2.5e-6 per binary expects 0.09 false
+# detections in the whole survey. On DR4's scanning law the threshold this gives is
+# Δχ² ≈ 60 (benchmarks/README.md, ``bench_epochs.py``: 10⁴ planet-free binaries).
+SURVEY_FAP = 2.5e-6
 
 
 def snapped_span(span_day: float) -> float:
@@ -146,7 +153,7 @@ def _orbit_dict(sol, j, slot, post, keep):
 
 def solve_sources(epochs: Sequence[Epochs], m1=np.nan, m2=np.nan, *, key,
                   source_ids: Sequence[int] | None = None, n_null: int = 64,
-                  fap: float = 1e-3, threshold: float | None = None,
+                  fap: float = SURVEY_FAP, threshold: float | None = None,
                   config: FitConfig | None = None, n_samples: int = 2000) -> list[Solution]:
     """Fit, threshold and summarise every source (module docstring).
 
@@ -317,4 +324,4 @@ def _summarise(j, sid, res, rows, is_bin, m1, m2, m_host, span, thr, thr_err, fa
                     labels)
 
 
-__all__ = ["CHUNK", "MIN_TRANSITS", "Solution", "snapped_span", "solve_sources"]
+__all__ = ["CHUNK", "MIN_TRANSITS", "SURVEY_FAP", "Solution", "snapped_span", "solve_sources"]

@@ -24,7 +24,10 @@ El-Badry et al. 2024, do the same):
    plus ``n_long`` log-spaced periods from T/2 to the longest, where the frequency grid is
    coarse in log P.
 2. **Eccentricity and phase scan** at the ``n_candidates`` highest periodogram peaks: the same
-   Δχ² for the Keplerian X, Y on a grid of e (``ecc_grid``) × φ₀ (``n_phase`` values).
+   Δχ² for the Keplerian X, Y on a grid of e (``ecc_grid``) × φ₀ (``n_phase`` values), at the
+   peak frequency and ``scan_offsets`` grid steps around it (the circular peak of an eccentric
+   orbit can lie a step or more from its period, most of all near one year, where the orbit
+   trades signal with the parallax).
 3. **Levenberg–Marquardt** (Marquardt 1963) on all non-linear parameters of the model, in
    u = (ln P, √e cos φ₀, √e sin φ₀) per orbit (smooth through e = 0; flat in u is uniform in e
    and φ₀), from the best scan point of each candidate, ``n_iter`` fixed iterations, with
@@ -41,8 +44,11 @@ signals the best one-orbit fit can be an alias of the scanning law that fits par
 starts from the best one-orbit solution and from the next distinct ones in order of their
 periodogram peak (``n_second_starts`` in all), and once more from the pair of the
 ``n_pair_peaks`` highest one-orbit peaks whose circular two-orbit model fits best; the lowest χ²
-wins. The two periods must differ by the factor ``planet_min_ratio`` either way (the first orbit
-found may be the binary's or, for a binary with a faint photocentre orbit, the planet's):
+wins. Then each orbit of the two-orbit solution is refined alone as a one-orbit model, and
+the one-orbit χ² is the lowest found (so that a one-orbit search that missed the stronger
+signal does not credit the second orbit with it). The two periods must differ by the factor
+``planet_min_ratio`` either way (the first orbit found may be the binary's or, for a binary
+with a faint photocentre orbit, the planet's):
 circumbinary orbits inside ~2 P_bin are unstable for any mass ratio (Holman & Wiegert 1999:
 a_c ≥ 1.6 a_bin, so P_c ≥ 2.0 P_bin at e_bin = 0, μ → 0). The orbits are then ordered by
 period: inner (the binary), outer (the planet).
@@ -97,6 +103,8 @@ class FitConfig(NamedTuple):
     n_pair_peaks: int = 6  # one-orbit peaks paired for a joint two-orbit start (0: none)
     linearize_held: bool = True  # the held orbit may move to first order in the search
     block: int = 512  # trial frequencies evaluated at once (memory vs speed)
+    scan_offsets: tuple[float, ...] = (-1.0, -0.5, 0.0, 0.5, 1.0)  # scanned around each peak
+                                                                   # [frequency-grid steps]
 
 
 class ModelFit(NamedTuple):
@@ -443,26 +451,42 @@ def _search_orbit(data, fixed_us, grid, lo, hi, config, n_cand):
     nu, power = _periodogram(data, base, grid.nu0, grid.dnu, grid.n_uniform, grid.tail,
                              config.block)
     periods = 1.0 / nu
-    allowed = (periods >= lo) & (periods <= hi)
-    if fixed_us and config.planet_min_ratio > 0:
-        p1 = jnp.exp(fixed_us[0][0])
-        allowed = allowed & ((periods >= config.planet_min_ratio * p1)
-                             | (periods * config.planet_min_ratio <= p1))
+
+    def period_allowed(p):
+        ok = (p >= lo) & (p <= hi)
+        if fixed_us and config.planet_min_ratio > 0:
+            p1 = jnp.exp(fixed_us[0][0])
+            ok = ok & ((p >= config.planet_min_ratio * p1) | (p * config.planet_min_ratio <= p1))
+        return ok
+
+    allowed = period_allowed(periods)
     idx_all = _peaks(nu, power, allowed, max(n_cand, config.n_pair_peaks))
     idx = idx_all[:n_cand]
     e_grid, p_grid = _scan_grid(config)
     e_grid, p_grid = jnp.asarray(e_grid), jnp.asarray(p_grid)
 
-    def scan_candidate(period):
-        # M = 2π t/P + φ₀ on the (e, φ₀) grid; the best Δχ² starts the refinement
-        m = _TWO_PI * data["t"][None, :] / period + p_grid[:, None]
-        x, y = orbit_xy(m, e_grid[:, None])
-        best = jnp.argmax(_added_dchi2(base, x, y))
-        # start slightly off e = 0, where the √e-coordinates have no gradient
-        e0 = jnp.maximum(e_grid[best], 1e-4)
-        return _elements_to_u(period, e0, p_grid[best])
+    n_t = data["t"].shape[0]
+    offsets = jnp.asarray(config.scan_offsets) * grid.dnu
 
-    starts = jax.vmap(scan_candidate)(periods[idx])  # (n_cand, 3)
+    def scan_candidate(nu_c):
+        # M = 2π t/P + φ₀ on the (e, φ₀) grid at the peak and at frequencies around it (the
+        # circular peak of an eccentric orbit can sit a grid step away from its period); the
+        # best Δχ² starts the refinement
+        nus = nu_c + offsets
+        ok = nus > 0
+        ps = 1.0 / jnp.where(ok, nus, 1.0)
+        ok = ok & period_allowed(ps)
+        m = (_TWO_PI * data["t"][None, None, :] * nus[:, None, None]
+             + p_grid[None, :, None])  # (offsets, grid, transits)
+        x, y = orbit_xy(m, e_grid[None, :, None])
+        dchi2 = _added_dchi2(base, x.reshape(-1, n_t), y.reshape(-1, n_t))
+        dchi2 = jnp.where(ok[:, None], dchi2.reshape(nus.shape[0], -1), -jnp.inf)
+        io, ig = jnp.divmod(jnp.argmax(dchi2), e_grid.shape[0])
+        # start slightly off e = 0, where the √e-coordinates have no gradient
+        e0 = jnp.maximum(e_grid[ig], 1e-4)
+        return _elements_to_u(jnp.where(ok[io], ps[io], 1.0 / nu_c), e0, p_grid[ig])
+
+    starts = jax.vmap(scan_candidate)(nu[idx])  # (n_cand, 3)
     n_orb = len(fixed_us) + 1
     fixed = jnp.concatenate(fixed_us) if fixed_us else jnp.zeros((0,))
 
@@ -547,6 +571,13 @@ def _cascade_one(t, psi, f, w, wt, is_binary, grid, config):
         better = chi2_p < chi2_2
         us2 = [jnp.where(better, a, b) for a, b in zip(pair, us2, strict=True)]
         chi2_2 = jnp.minimum(chi2_p, chi2_2)
+    # the best one-orbit model is at least as good as either orbit of the two-orbit solution
+    # alone: when the one-orbit search missed the stronger signal (an alias won it), the
+    # nested Δχ² would otherwise credit the second orbit with the first orbit's signal
+    v1s, chi1s = jax.vmap(lambda u: _levenberg_marquardt(data, u, 1, lo, hi, config))(
+        jnp.stack(us2))
+    j = jnp.argmin(chi1s)
+    one = _model_fit(data, [jnp.where(chi1s[j] < one.chi2, v1s[j], us1[0])])
     # inner orbit first (the binary), outer second (the circumbinary planet)
     swap = us2[1][0] < us2[0][0]
     inner = jnp.where(swap, us2[1], us2[0])

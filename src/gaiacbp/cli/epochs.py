@@ -328,12 +328,12 @@ def _plot_paths(path: str, source_ids) -> list[Path]:
 def cmd_fit(args) -> int:
     import jax
 
-    from gaiacbp.astrometry.detection import solve_sources
+    from gaiacbp.astrometry.detection import SURVEY_FAP, solve_sources
     from gaiacbp.astrometry.epochs import read_epochs
     from gaiacbp.io import InputError
 
     check_out(args.plot, (".png",))
-    if not 0.0 < args.fap < 1.0:
+    if args.fap is not None and not 0.0 < args.fap < 1.0:
         raise InputError(f"--fap {args.fap:g}: expected a probability in (0, 1)")
     if args.threshold is not None and not (np.isfinite(args.threshold) and args.threshold >= 0):
         raise InputError(f"--threshold {args.threshold:g}: expected a number >= 0")
@@ -353,7 +353,8 @@ def cmd_fit(args) -> int:
         ids = [args.source_id]
     m1, m2 = _hosts(args, ids)
     sols = solve_sources([tab.epochs[i] for i in ids], m1, m2, key=jax.random.key(args.seed),
-                         source_ids=ids, n_null=args.n_null, fap=args.fap,
+                         source_ids=ids, n_null=args.n_null,
+                         fap=SURVEY_FAP if args.fap is None else args.fap,
                          threshold=args.threshold)
     if args.plot:
         from gaiacbp.plots import plot_epoch_orbits
@@ -447,8 +448,10 @@ def add_commands(sub) -> None:
     f.add_argument("--hosts", help="table (CSV/ECSV) of source_id, m1, m2 [Msun]")
     f.add_argument("--n-null", type=positive_int, default=64,
                    help="null fits per source for the threshold (default 64)")
-    f.add_argument("--fap", type=float, default=1e-3,
-                   help="false-alarm probability of the threshold (default 1e-3)")
+    f.add_argument("--fap", type=float,
+                   help="false-alarm probability per source of the threshold (default 2.5e-6, "
+                        "astrometry.detection.SURVEY_FAP: < 1 false detection in the fiducial "
+                        "200-pc survey)")
     f.add_argument("--threshold", type=float,
                    help="a fixed delta-chi2 threshold instead of null fits")
     f.add_argument("--excess-noise", default="none", choices=("none", "ccd", "transit"),
