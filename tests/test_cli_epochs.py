@@ -13,6 +13,7 @@ photocentre orbit at this sky position (111 DR4 transits, G = 8.0 from the photo
 import contextlib
 import io
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -314,3 +315,15 @@ def test_wrong_output_suffix_is_refused_before_work(tmp_path, argv):
     rc, _, err = run_cli(["epochs", *argv])
     assert rc == EXIT_USAGE and "expected a file ending in" in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_fap_default_is_the_survey_fap():
+    # the help states the default that cmd_fit applies (detection.SURVEY_FAP)
+    from gaiacbp.astrometry.detection import SURVEY_FAP
+
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.suppress(SystemExit):
+        main(["epochs", "fit", "--help"])
+    text = " ".join(out.getvalue().split())
+    stated = re.search(r"--fap FAP .*?\(default ([0-9.e+-]+),", text)
+    assert stated and float(stated.group(1)) == SURVEY_FAP, text
