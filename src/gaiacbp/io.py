@@ -168,6 +168,24 @@ def read_columns(path: str | Path, spec: list[Column]) -> tuple[Table, dict[str,
     return table, columns_from_table(table, spec, str(p), unitless_ok=unitless_ok)
 
 
+def int_column(table: Table, name: str, where: str, required: bool = True) -> np.ndarray | None:
+    """Column ``name`` of ``table`` as int64 read as integers (ids such as Gaia's ``source_id``
+    need all 64 bits: through float64 they would lose their last digits); None when it is
+    absent and not ``required``. Missing values and non-integer columns are refused."""
+    if name not in table.colnames:
+        if required:
+            raise InputError(f"{where}: missing column {name!r}")
+        return None
+    col = table[name]
+    if getattr(col, "mask", None) is not None and np.any(col.mask):
+        row = int(np.flatnonzero(col.mask)[0]) + 1
+        raise InputError(f"{where}: row {row}, column {name!r}: missing value")
+    vals = np.asarray(col)
+    if vals.dtype.kind not in "iu":
+        raise InputError(f"{where}: column {name!r} must hold integers (ids), not {vals.dtype}")
+    return vals.astype(np.int64)
+
+
 def check_unique(values: np.ndarray, column: str, where: str) -> None:
     """Refuse duplicate ids, naming the first repeated row."""
     seen: dict = {}
@@ -234,6 +252,7 @@ __all__ = [
     "check_unique",
     "columns_from_table",
     "dumps_json",
+    "int_column",
     "jsonable",
     "read_columns",
     "read_table",

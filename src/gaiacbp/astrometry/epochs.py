@@ -308,28 +308,13 @@ def _ecsv_spec(with_centroids: bool):
     return spec
 
 
-def _int_column(table, name: str, where: str, required: bool = True) -> np.ndarray | None:
-    if name not in table.colnames:
-        if required:
-            raise InputError(f"{where}: missing column {name!r}")
-        return None
-    col = table[name]
-    if getattr(col, "mask", None) is not None and np.any(col.mask):
-        row = int(np.flatnonzero(col.mask)[0]) + 1
-        raise InputError(f"{where}: row {row}, column {name!r}: missing value")
-    vals = np.asarray(col)
-    if vals.dtype.kind not in "iu":
-        raise InputError(f"{where}: column {name!r} must hold integers (ids), not {vals.dtype}")
-    return vals.astype(np.int64)
-
-
 def _read_ecsv(path: Path, *, excess_noise: str, sigma_floor_mas: float) -> EpochTable:
-    from gaiacbp.io import columns_from_table, read_table
+    from gaiacbp.io import columns_from_table, int_column, read_table
 
     where = str(path)
     table = read_table(path)
-    sid = _int_column(table, "source_id", where)
-    tid = _int_column(table, "transit_id", where, required=False)
+    sid = int_column(table, "source_id", where)
+    tid = int_column(table, "transit_id", where, required=False)
     with_centroids = "centroid_pos_al" in table.colnames or "centroid_pos_error_al" in \
         table.colnames
     unitless_ok = path.suffix.lower() == ".csv"

@@ -49,23 +49,12 @@ def _sim_columns():
 
 
 def _source_ids(table, where: str, required: bool) -> np.ndarray | None:
-    """The ``source_id`` column as int64, read as integers (Gaia ids need all 64 bits: through
-    float64 they would lose their last digits)."""
-    from gaiacbp.io import InputError, check_unique
+    """The ``source_id`` column as int64 (:func:`gaiacbp.io.int_column`), each id once."""
+    from gaiacbp.io import check_unique, int_column
 
-    if "source_id" not in table.colnames:
-        if required:
-            raise InputError(f"{where}: missing column 'source_id'")
-        return None
-    col = table["source_id"]
-    if getattr(col, "mask", None) is not None and np.any(col.mask):
-        row = int(np.flatnonzero(col.mask)[0]) + 1
-        raise InputError(f"{where}: row {row}, column 'source_id': missing value")
-    ids = np.asarray(col)
-    if ids.dtype.kind not in "iu":
-        raise InputError(f"{where}: column 'source_id' must hold integers, not {ids.dtype}")
-    ids = ids.astype(np.int64)
-    check_unique(ids, "source_id", where)
+    ids = int_column(table, "source_id", where, required=required)
+    if ids is not None:
+        check_unique(ids, "source_id", where)
     return ids
 
 
