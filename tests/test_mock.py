@@ -246,8 +246,8 @@ def test_hosts_drawn_in_proportion_to_their_rates(model):
     n, n_pad = 60_000, 60_160
     mf = mass_function(fiducial_params(model), fixed_population(model))
     host, mass, _, _, _ = _detected_planets(
-        jax.random.key(0), n, rate, mf, 10.0, 0.0, np.full(6, 0.5), np.zeros(6), np.zeros(6),
-        n_pad=n_pad)
+        jax.random.key(0), n, rate, mf, 10.0, 0.0, (np.full((1, 6), 0.5), np.ones((1, 6))),
+        np.zeros(6), np.zeros(6), n_pad=n_pad)
     host = np.asarray(host)
     counts = np.bincount(host[:n], minlength=6)
     assert counts[0] == counts[3] == 0

@@ -82,6 +82,10 @@ SCHEMA: dict[str, dict[str, Setting]] = {
         "colour_term": Setting(bool, True),
         "precision_scale": Setting(float, 1.0, "pos"),
         "snr_threshold": Setting(float, 20.0, "pos"),
+        # "step": S/N ≥ snr_threshold and P_p ≤ T (the paper); "injection_recovery": P_det from
+        # the table at pdet_table (gaiacbp pdet build; a path relative to the model file)
+        "detection": Setting(str, "step", "step|injection_recovery"),
+        "pdet_table": Setting(str, None, optional=True),
     },
     "forecast": {
         "r_max_pc": Setting(float, 200.0, "pos"),
@@ -290,6 +294,8 @@ class GaiaConfig:
     colour_term: bool
     precision_scale: float
     snr_threshold: float
+    detection: str = "step"  # or "injection_recovery" (P_det from pdet_table)
+    pdet_table: str | None = None  # absolute path of the P_det table
 
     @property
     def duration_day(self) -> float:
@@ -448,7 +454,12 @@ def build(flat: dict[str, Any], where: str, meta: dict | None = None) -> ModelCo
     else:
         n_meas = mission.n_meas
     gaia = GaiaConfig(g["mission"], duration, n_meas, g["precision"], g["colour_term"],
-                      g["precision_scale"], g["snr_threshold"])
+                      g["precision_scale"], g["snr_threshold"], g["detection"],
+                      _pdet_path(g, at("gaia.pdet_table")))
+    if g["detection"] == "injection_recovery" and p["period_ratio_law"] != "fixed":
+        raise ConfigError(f"{at('gaia.detection')}: gaia.detection = \"injection_recovery\" "
+                          "is built for the fixed period ratio; with planets.period_ratio_law "
+                          "= \"powerlaw\" use the step criterion")
     settings = tuple((f"{s}.{k}", v) for s in values for k, v in values[s].items())
     return ModelConfig(
         binaries=BinaryPopulation(**b),
@@ -462,6 +473,24 @@ def build(flat: dict[str, Any], where: str, meta: dict | None = None) -> ModelCo
         title=(meta or {}).get("title", ""),
         settings=settings,
     )
+
+
+def _pdet_path(g: dict, origin: str) -> str | None:
+    """gaia.pdet_table as an absolute path: relative to the model file that set it (to the
+    working folder when given by --set); required by gaia.detection = "injection_recovery"."""
+    if g["pdet_table"] is None:
+        if g["detection"] == "injection_recovery":
+            raise ConfigError(f"{origin}: gaia.detection = \"injection_recovery\" needs "
+                              "gaia.pdet_table = PATH (a table of gaiacbp pdet build)")
+        return None
+    path = Path(g["pdet_table"]).expanduser()
+    if not path.is_absolute():
+        base = Path(origin).parent if Path(origin).is_file() else Path.cwd()
+        path = base / path
+    if not path.is_file():
+        raise ConfigError(f"{origin}: gaia.pdet_table = {g['pdet_table']!r}: no such file "
+                          f"({path})")
+    return str(path.resolve())
 
 
 def load_model(path: str | Path | None = None, overrides: list[str] | tuple[str, ...] = ()

@@ -1,4 +1,4 @@
-"""``gaiacbp sbc``: campaigns of independent fits on Dask (:mod:`gaiacbp.campaign`).
+"""``gaiacbp sbc`` and ``gaiacbp pdet build``: campaigns on Dask (:mod:`gaiacbp.campaign`).
 
 A campaign runs on a local cluster of one single-threaded worker per core (``--workers``), or
 on a running Dask cluster (``--scheduler tcp://host:8786``); its folder (``--out``) holds one
@@ -62,6 +62,51 @@ def cmd_sbc(args) -> int:
     return 0
 
 
+def cmd_pdet_build(args) -> int:
+    from gaiacbp.astrometry.detection import SURVEY_FAP
+    from gaiacbp.config import load_model, models_dir
+    from gaiacbp.io import write_table
+    from gaiacbp.yields.injection import build_pdet_table
+
+    if args.scheduler and args.workers:
+        raise UsageError("pdet build: --workers sizes the local cluster; with --scheduler the "
+                         "cluster's own workers run the campaign")
+    if args.threshold is None and not args.nulls:
+        raise UsageError("pdet build: give --threshold DCHI2 or --nulls N (null fits that "
+                         "measure the threshold at --fap)")
+    out = Path(args.out)
+    check_writable(out)
+    campaign = Path(args.campaign) if args.campaign else out.with_suffix(".campaign")
+    check_writable(campaign, folder=True)
+    path = Path(args.model or (models_dir() / "sahlmann2015.toml")).resolve()
+    model = load_model(path, args.set or [])
+    fap = SURVEY_FAP if args.fap is None else args.fap
+    name = " ".join([path.name, *(f"--set {s}" for s in args.set or [])])
+    table = build_pdet_table(model, args.injections, campaign, nulls=args.nulls or 0,
+                             threshold=args.threshold, fap=fap, batch_size=args.batch_size,
+                             seed=args.seed, scheduler=args.scheduler, n_workers=args.workers,
+                             worker_setup=enable_x64, progress=not args.json, model_name=name)
+    write_table(table, out)
+    m = table.meta
+    if args.json:
+        dump({k: m[k] for k in ("mission", "injections", "recovered", "nulls",
+                                "threshold_dchi2", "campaign_wall_s", "batches_run")}
+             | {"out": str(out), "campaign": str(campaign)})
+        return 0
+    thr = m["threshold_dchi2"]
+    err = f" ± {m['threshold_error']:.1f} (FAP {m['fap']:.2g}, {m['n_null']} nulls)" if m.get(
+        "fap") else " (given)"
+    print(f"P_det table: {m['injections']} injections, {m['recovered']} recovered at "
+          f"Δχ² > {thr:.1f}{err}; campaign {m['campaign_wall_s']:.0f} s "
+          f"({m['batches_run']} batches run now)")
+    x_edges = m["x_edges"]
+    for c, cv in enumerate(m["curves"]):
+        print(f"  P_p/T {x_edges[c]:6.3f}-{x_edges[c + 1]:6.3f}: plateau {cv['plateau']:.3f}, "
+              f"S/N at half plateau {cv['snr50']:6.1f}")
+    print(f"wrote {out} (campaign in {campaign})")
+    return 0
+
+
 def add_commands(sub) -> None:
     s = sub.add_parser("sbc", help="simulation-based calibration campaign (Dask)")
     s.add_argument("--model", help="inference model file (default: "
@@ -83,5 +128,32 @@ def add_commands(sub) -> None:
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_sbc)
 
+    pdet = sub.add_parser("pdet", help="detection-probability tables from injection-recovery")
+    psub = pdet.add_subparsers(dest="pdet_command", required=True)
+    b = psub.add_parser("build", help="injection-recovery campaign → P_det(S/N, P_p/T) table")
+    b.add_argument("--model", help="model file (default: models/sahlmann2015.toml): binary "
+                   "population, mission, precision model, period ratio")
+    b.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a setting")
+    b.add_argument("--injections", type=positive_int, default=8192)
+    b.add_argument("--nulls", type=int, default=0,
+                   help="planet-free binaries fitted to set the threshold at --fap")
+    b.add_argument("--threshold", type=float, metavar="DCHI2",
+                   help="detection threshold on the Δχ² of the planet's orbit (instead of nulls)")
+    b.add_argument("--fap", type=float, default=None,
+                   help="false-alarm probability per binary of the threshold (default "
+                   "SURVEY_FAP = 2.5e-6: < 1 false detection in the fiducial 200-pc survey)")
+    b.add_argument("--batch-size", type=positive_int, default=1024,
+                   help="systems per task (fitted in compiled chunks of 128)")
+    b.add_argument("--seed", type=int, default=0)
+    b.add_argument("--out", required=True, help="the table (.ecsv)")
+    b.add_argument("--campaign", help="campaign folder, resumed if it exists (default: OUT "
+                   "with the suffix .campaign)")
+    b.add_argument("--scheduler", metavar="ADDRESS",
+                   help="a running Dask scheduler (default: a local cluster)")
+    b.add_argument("--workers", type=positive_int,
+                   help="local cluster size (default: one worker per core)")
+    b.add_argument("--json", action="store_true")
+    b.set_defaults(func=cmd_pdet_build)
 
-__all__ = ["add_commands", "cmd_sbc", "print_sbc"]
+
+__all__ = ["add_commands", "cmd_pdet_build", "cmd_sbc", "print_sbc"]

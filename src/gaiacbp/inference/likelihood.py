@@ -61,6 +61,7 @@ from gaiacbp.population.inclination import (
     log_population_normal_density,
 )
 from gaiacbp.population.massfunction import MassFunction, log_pdf, log_pdf_lnm
+from gaiacbp.yields.pdet import detection_model
 from gaiacbp.yields.periods import (
     PeriodGeometry,
     PeriodSurvey,
@@ -70,13 +71,15 @@ from gaiacbp.yields.periods import (
 )
 from gaiacbp.yields.selection import (
     CompressedSurvey,
+    Levels,
     Survey,
-    compress_padded,
+    compress_levels_padded,
     expected_yield,
     mass_grid,
     pad_rows,
     padded_size,
-    survey_mass_limits_padded,
+    smooth_detection_curve,
+    survey_levels_padded,
 )
 
 from .periods import (
@@ -108,7 +111,7 @@ class Detections(NamedTuple):
     # posterior samples instead of the summaries above (None: summaries), each [n, S]
     mass_samples: jax.Array | None = None  # [M_J]
     phi_samples: jax.Array | None = None  # [rad]
-    sample_weight: jax.Array | None = None  # 1[M_lim ≤ M_s ≤ M_cap] (0: sample left out)
+    sample_weight: jax.Array | None = None  # P_det(M_s) 1[M_lim ≤ M_s ≤ M_cap] (0: left out)
     # windows straddling M_turn: [ln_lo, ln_hi] above is the part above M_turn, these rows the
     # part below (x_index: the detection; out of range for padding rows)
     x_index: jax.Array | None = None
@@ -116,6 +119,10 @@ class Detections(NamedTuple):
     x_ln_hi: jax.Array | None = None
     # the measured periods, for the period-ratio population (None: k fixed)
     period: PeriodTerms | None = None
+    # an injection–recovery P_det: each host's curve P_det(M) as points (ln M, P) [n, B]
+    # (None: the step criterion)
+    pdet_ln_m: jax.Array | None = None
+    pdet_p: jax.Array | None = None
 
 
 class PopulationData(NamedTuple):
@@ -174,29 +181,39 @@ def _gl_logsumexp(log_f, a, b):
     return jax.nn.logsumexp(vals, axis=-1) + jnp.log(jnp.maximum(half, 1e-300))
 
 
-def _log_window(ln_lo, ln_hi, m_obs, err_abs, err_frac, mf: MassFunction):
-    """ln ∫_window p(M|Λ) N(M^obs | M, σ(M)) dM for windows without a fixed kink inside: two
-    Gauss–Legendre pieces split at M_max, so that each integrand is smooth."""
+def _log_window(ln_lo, ln_hi, m_obs, err_abs, err_frac, mf: MassFunction, pdet=None):
+    """ln ∫_window p(M|Λ) P_det(M) N(M^obs | M, σ(M)) dM for windows without a fixed kink
+    inside: two Gauss–Legendre pieces split at M_max, so that each integrand is smooth.
+    ``pdet`` = (ln M nodes, P_det) [n, B] of :func:`gaiacbp.yields.selection.
+    smooth_detection_curve` (None: the step criterion, P_det = 1 in the window)."""
     k = jnp.clip(jnp.log(as_float(mf.m_max)), ln_lo, ln_hi)
 
     def log_f(u):
         m = jnp.exp(u)
-        return (log_pdf_lnm(m, mf)
-                + _log_gauss(m_obs[..., None], m,
-                             jnp.hypot(err_abs[..., None], err_frac[..., None] * m)))
+        out = (log_pdf_lnm(m, mf)
+               + _log_gauss(m_obs[..., None], m,
+                            jnp.hypot(err_abs[..., None], err_frac[..., None] * m)))
+        if pdet is not None:
+            p = jax.vmap(jnp.interp)(u, pdet[0], pdet[1])
+            out = out + jnp.log(jnp.maximum(p, 1e-300))
+        return out
 
     return jnp.logaddexp(_gl_logsumexp(log_f, ln_lo, k), _gl_logsumexp(log_f, k, ln_hi))
 
 
 def log_mass_term(det: Detections, mf: MassFunction):
-    """ln ∫ p(M|Λ) 1[M ≥ M_lim] N(M^obs | M, σ) dM per detection (the window, plus its part
-    below M_turn where it straddles the turnover)."""
-    main = _log_window(det.ln_lo, det.ln_hi, det.m_obs, det.m_err_abs, det.m_err_frac, mf)
+    """ln ∫ p(M|Λ) P_det(M) N(M^obs | M, σ) dM per detection (P_det = 1[M ≥ M_lim] for the
+    step criterion; the window, plus its part below M_turn where it straddles the
+    turnover)."""
+    pdet = None if det.pdet_ln_m is None else (det.pdet_ln_m, det.pdet_p)
+    main = _log_window(det.ln_lo, det.ln_hi, det.m_obs, det.m_err_abs, det.m_err_frac, mf,
+                       pdet)
     if det.x_index is None:
         return main
     i = jnp.minimum(det.x_index, main.shape[0] - 1)
     lower = _log_window(det.x_ln_lo, det.x_ln_hi, det.m_obs[i], det.m_err_abs[i],
-                        det.m_err_frac[i], mf)
+                        det.m_err_frac[i], mf, None if pdet is None else (pdet[0][i],
+                                                                          pdet[1][i]))
     return jnp.logaddexp(main, jnp.full_like(main, -jnp.inf).at[det.x_index].set(
         lower, mode="drop"))
 
@@ -213,11 +230,14 @@ def log_phi_term(det: Detections, sigma_phi_deg, isotropic_fraction):
 
 
 def log_sample_term(det: Detections, mf: MassFunction, sigma_phi_deg, isotropic_fraction):
-    """ln (1/S) Σ_s 1[M_lim ≤ M_s] p(M_s|Λ) 4π p(n_s|σ_Φ) per detection given as posterior
-    samples: the population density over the interim prior (uniform in M, isotropic normal)."""
+    """ln (1/S) Σ_s P_det(M_s) p(M_s|Λ) 4π p(n_s|σ_Φ) per detection given as posterior
+    samples (P_det = 1[M_lim ≤ M_s] for the step criterion; it is in ``sample_weight``): the
+    population density over the interim prior (uniform in M, isotropic normal)."""
     lp = (log_pdf(det.mass_samples, mf) + LOG_4PI
           + log_population_normal_density(det.phi_samples, sigma_phi_deg, isotropic_fraction))
-    lp = jnp.where(det.sample_weight > 0, lp, -jnp.inf)
+    lp = jnp.where(det.sample_weight > 0, lp + jnp.log(jnp.where(det.sample_weight > 0,
+                                                                 det.sample_weight, 1.0)),
+                   -jnp.inf)
     return jax.nn.logsumexp(lp, axis=-1) - jnp.log(det.mass_samples.shape[-1])
 
 
@@ -331,35 +351,39 @@ def prepare_data(survey: Survey, host_index: np.ndarray, det_cols: dict, model: 
     if p.has_period_law:
         return _prepare_period_data(survey, host_index, det_cols, model, where=where,
                                     pad_to=pad_to)
-    m_lim, acc = survey_mass_limits_padded(survey, period_ratio=p.period_ratio,
-                                           snr_threshold=g.snr_threshold,
-                                           duration_day=g.duration_day)
-    acc_np = np.asarray(acc)
+    detection = detection_model(model)
+    levels = survey_levels_padded(survey, period_ratio=p.period_ratio, detection=detection)
+    acc_np = np.any(levels.weight > 0, axis=0)
     if not acc_np.any():
+        p_max = float(detection.x_max) * g.duration_day / p.period_ratio
         raise InputError(
-            f"survey has no accessible binary: none has P_bin <= "
-            f"{g.duration_day / p.period_ratio:.1f} d (planet period {p.period_ratio:g} x P_bin "
-            f"within the {g.duration_yr:g}-yr mission)"
-        )
+            f"survey has no accessible binary: none has P_bin <= {p_max:.1f} d (planet period "
+            f"{p.period_ratio:g} x P_bin detectable in the {g.duration_yr:g}-yr mission)")
     edges = mass_grid(p.mass_min_mj, p.mass_cap_mj, breaks_mj=(p.mass_turn_mj,))
-    cs = compress_padded(m_lim, acc, edges)
+    cs = compress_levels_padded(levels, edges)
     n = len(host_index)
     for i in range(n):
         if not acc_np[host_index[i]]:
             raise InputError(f"{where}: row {i + 1}: host's period is not accessible at k = "
                              f"{p.period_ratio:g} (no planet of this host can be detected)")
-    m_lim_h = np.asarray(m_lim)[host_index] if n else np.zeros(0)
-    det, _ = _detections(det_cols, m_lim_h, p, where, pad_to)
+    host = np.asarray(host_index, int)
+    m_lim_h = levels.m_lim[0][host] if n else np.zeros(0)  # P_det = 0 below the lowest level
+    curve = None
+    if levels.m_lim.shape[0] > 1:  # an injection–recovery P_det: its curve per host
+        curve = smooth_detection_curve(Levels(levels.m_lim[:, host], levels.weight[:, host]))
+    det, _ = _detections(det_cols, m_lim_h, p, where, pad_to, pdet=curve)
     return PopulationData(cs, det)
 
 
 def _detections(det_cols: dict, m_lim_h, p, where: str, pad_to: int, *, sample_ok=None,
-                window: dict | None = None):
+                window: dict | None = None, pdet=None):
     """:class:`Detections` of the detection columns with their hosts' limits ``m_lim_h``
     (per detection; per sample as [n, S] for samples under the period population, with
     ``sample_ok`` marking the samples inside the period support), padded to a multiple of
     ``pad_to``; returns it and the padded length. ``window`` (period population): the mass
-    windows may be empty (the whole window in the band), and ``window`` receives their ends."""
+    windows may be empty (the whole window in the band), and ``window`` receives their ends.
+    ``pdet``: each host's P_det curve (ln M, P) [n, B] (injection–recovery), which weights the
+    mass integral and the samples."""
     n = len(det_cols["mass"]) if "mass" in det_cols else len(m_lim_h)
     n_pad = max(pad_to, pad_to * -(-n // pad_to)) if pad_to > 1 else n
     dummy = {"ln_lo": 0.0, "ln_hi": 1.0, "m_obs": 1.5, "m_err_abs": 1.0, "m_err_frac": 0.0,
@@ -368,6 +392,10 @@ def _detections(det_cols: dict, m_lim_h, p, where: str, pad_to: int, *, sample_o
     if "mass_samples" in det_cols:
         cols = {k: np.full(n, v) for k, v in dummy.items()} | {"weight": np.ones(n)}
         samples = _sample_arrays(det_cols, m_lim_h, p, where, sample_ok=sample_ok)
+        if pdet is not None:  # P_det(M_s) joins the samples' weights
+            p_s = np.stack([np.interp(np.log(ms), u, pv) for ms, u, pv
+                            in zip(samples[0], *pdet, strict=True)]) if n else samples[2]
+            samples = (samples[0], samples[1], samples[2] * p_s)
     else:
         cols, extra = _summary_arrays(det_cols, m_lim_h, p, where, window=window)
 
@@ -384,6 +412,8 @@ def _detections(det_cols: dict, m_lim_h, p, where: str, pad_to: int, *, sample_o
         det = det._replace(x_index=jnp.asarray(np.concatenate([index, fill * n_pad]), int),
                            x_ln_lo=jnp.asarray(np.concatenate([x_lo, 0.0 * fill])),
                            x_ln_hi=jnp.asarray(np.concatenate([x_hi, fill])))
+    if pdet is not None and samples is None:  # padding rows: P_det = 1
+        det = det._replace(pdet_ln_m=pad(pdet[0], 0.0), pdet_p=pad(pdet[1], 1.0))
     if samples is not None:  # padding rows: one valid dummy sample each (finite gradients)
         det = det._replace(mass_samples=pad(samples[0], 1.5), phi_samples=pad(samples[1], 0.5),
                            sample_weight=pad(samples[2], 1.0))

@@ -62,6 +62,7 @@ from gaiacbp.population.inclination import (
 )
 from gaiacbp.population.massfunction import cdf, quantile, survival
 from gaiacbp.yields.forecast import survey_sigma_m
+from gaiacbp.yields.pdet import detection_model
 from gaiacbp.yields.periods import (
     PeriodGeometry,
     cumulative_fraction,
@@ -71,13 +72,14 @@ from gaiacbp.yields.periods import (
 )
 from gaiacbp.yields.selection import (
     SURVEY_PAD,
+    Levels,
     Survey,
-    compress,
+    compress_levels,
     expected_yield,
     mass_grid,
     pad_rows,
     padded_size,
-    survey_mass_limits_padded,
+    survey_levels_padded,
 )
 
 from .likelihood import (
@@ -169,28 +171,41 @@ def _draw_t(key, w, tau, mf, gamma, log_span, edges):
 
 
 @jax.jit
-def _detection_rates(eta, mf, m_lim, acc, valid):
-    """Each binary's rate λ_j = η S(M_lim,j) of detected planets, and the expected number of
-    undetected ones."""
-    s = jnp.where(acc, survival(m_lim, mf), 0.0)
+def _detection_rates(eta, mf, level_m_lim, level_weight, valid):
+    """Each binary's rate λ_j = η Σ_b ΔP_b S(M_lim,b,j) of detected planets (the step
+    criterion: one level, λ_j = η S(M_lim,j) where the period is covered), and the expected
+    number of undetected ones."""
+    s = jnp.sum(level_weight * survival(level_m_lim, mf), axis=0)
     return eta * s, eta * jnp.sum(jnp.where(valid, 1.0 - s, 0.0))
 
 
 @partial(jax.jit, static_argnames=("n_pad",))
-def _detected_planets(key, n_det, rate, mf, sigma_phi_deg, f_iso, m_lim, inc_b, node_b, *,
+def _detected_planets(key, n_det, rate, mf, sigma_phi_deg, f_iso, levels, inc_b, node_b, *,
                       n_pad, period=None):
     """Hosts, masses and orbit normals of detected planets; with ``period`` = (w, τ, γ, L,
     edges) of the period-ratio population, each planet's t = ln(k/k_crit) first (from a key of
-    its own) and its mass above the host's limit at that k. Returns host, mass, normals, t."""
+    its own) and its mass above the host's limit at that k. With several S/N levels
+    (``levels`` = (M_lim,b, ΔP_b) [B, n], an injection–recovery P_det) each planet's level b is
+    drawn first (∝ ΔP_b S(M_lim,b), a key of its own), then its mass above M_lim,b: the
+    mixture Σ_b ΔP_b S(M_lim,b) p(M | M ≥ M_lim,b) ∝ p(M) P_det(M). Returns host, mass,
+    normals, t."""
     k_h, k_m, k_f, k_i, k_s = jax.random.split(key, 5)
     # hosts by inverse CDF of the rates; the first n_det rows are real (sorted by host)
     cum = jnp.cumsum(rate)
     real = jnp.arange(n_pad) < n_det
     u = jnp.sort(jnp.where(real, jax.random.uniform(k_h, (n_pad,)), 2.0)) * cum[-1]
     host = jnp.minimum(jnp.searchsorted(cum, u, side="right"), rate.shape[0] - 1)
-    if period is None:
+    level_m_lim, level_weight = levels
+    if period is None and level_m_lim.shape[0] == 1:
         t = jnp.zeros(n_pad)
-        m_lim_h = m_lim[host]
+        m_lim_h = level_m_lim[0, host]
+    elif period is None:
+        t = jnp.zeros(n_pad)
+        lm, lw = level_m_lim[:, host], level_weight[:, host]  # [B, n_pad]
+        cum_b = jnp.cumsum(lw * survival(lm, mf), axis=0)
+        u_b = jax.random.uniform(jax.random.fold_in(key, 11), (n_pad,)) * cum_b[-1]
+        b = jnp.minimum(jnp.sum(cum_b <= u_b, axis=0), lm.shape[0] - 1)
+        m_lim_h = jnp.take_along_axis(lm, b[None], axis=0)[0]
     else:
         w, tau, gamma, log_span, edges = period
         t = _draw_t(jax.random.fold_in(key, 7), w[host], tau[host], mf, gamma, log_span, edges)
@@ -205,22 +220,22 @@ def _detected_planets(key, n_det, rate, mf, sigma_phi_deg, f_iso, m_lim, inc_b, 
     return host, mass, n_p, z_b, t
 
 
-def mass_limits_padded(survey: Survey, model: ModelConfig):
-    """M_lim and accessibility of every survey binary (padded, jitted path)."""
-    p, g = model.planets, model.gaia
-    return survey_mass_limits_padded(survey, period_ratio=p.period_ratio,
-                                     snr_threshold=g.snr_threshold, duration_day=g.duration_day)
+def survey_levels(survey: Survey, model: ModelConfig) -> Levels:
+    """M_lim,b and ΔP_b of every survey binary at the S/N levels of the model's detection
+    model (padded, jitted path; the step criterion: one level, weight 1[P_p ≤ T])."""
+    return survey_levels_padded(survey, period_ratio=model.planets.period_ratio,
+                                detection=detection_model(model))
 
 
 def draw_detected(key, survey: Survey, arrays: dict, params: dict, model: ModelConfig,
-                  m_lim=None, acc=None) -> dict:
+                  levels: Levels | None = None) -> dict:
     """Detected planets of ``survey`` under hyperparameters ``params`` (true values).
 
     Returns ``host`` (survey row), ``mass`` [M_J], ``period`` [d], ``normal`` (orbit normal),
     ``binary_normal``, ``phi`` [rad] and the count of undetected planets ``n_undetected``.
     """
     p = model.planets
-    sv = padded_survey(survey, arrays, model, m_lim, acc)
+    sv = padded_survey(survey, arrays, model, levels)
     mf = mass_function(params, fixed_population(model))
     k_c, k_p = jax.random.split(key)
     rate, rate_undetected, period = _rates(params, mf, sv, model)
@@ -229,8 +244,9 @@ def draw_detected(key, survey: Survey, arrays: dict, params: dict, model: ModelC
     n_undet = jax.random.poisson(k_u, rate_undetected)
     total = int(n_det)
     host, mass, n_p, z_b, t = _detected_planets(
-        k_p, n_det, rate, mf, params["sigma_phi_deg"], p.isotropic_fraction, sv["m_lim"],
-        sv["inc_bin"], sv["node_bin"], n_pad=_pad(total), period=period)
+        k_p, n_det, rate, mf, params["sigma_phi_deg"], p.isotropic_fraction,
+        (sv["level_m_lim"], sv["level_weight"]), sv["inc_bin"], sv["node_bin"],
+        n_pad=_pad(total), period=period)
     host = np.asarray(host)[:total]
     n_p, z_b = np.asarray(n_p)[:total], np.asarray(z_b)[:total]
     phi = np.arccos(np.clip(np.sum(n_p * z_b, axis=-1), -1.0, 1.0))
@@ -251,7 +267,8 @@ def _rates(params: dict, mf, sv: dict, model: ModelConfig):
     arguments of :func:`_detected_planets` (None for a fixed k)."""
     p = model.planets
     if not p.has_period_law:
-        return (*_detection_rates(params["eta"], mf, sv["m_lim"], sv["acc"], sv["valid"]), None)
+        return (*_detection_rates(params["eta"], mf, sv["level_m_lim"], sv["level_weight"],
+                                  sv["valid"]), None)
     log_span = math.log(p.period_ratio_span)
     edges = mass_grid(p.mass_min_mj, p.mass_cap_mj, breaks_mj=(p.mass_turn_mj,))
     gamma = jnp.asarray(params["period_ratio_slope"], dtype=float)
@@ -373,26 +390,28 @@ def measure(key, planets: dict, survey: Survey, model: ModelConfig) -> dict:
     return out
 
 
-def padded_survey(survey: Survey, arrays: dict, model: ModelConfig, m_lim=None,
-                  acc=None) -> dict:
+def padded_survey(survey: Survey, arrays: dict, model: ModelConfig,
+                  levels: Levels | None = None) -> dict:
     """The survey's per-binary arrays padded to a multiple of SURVEY_PAD rows (padding rows are
     inaccessible), for :func:`draw_detected` and :func:`replicate`."""
     geom = None
     if model.planets.has_period_law:  # k_crit, w = ln M_lim(k_crit), τ per binary
         geom = period_geometry_padded(survey, model)
-        m_lim, acc = np.exp(geom.w), geom.tau > 0
-    elif m_lim is None:
-        m_lim, acc = mass_limits_padded(survey, model)
-    n = len(m_lim)
+        levels = Levels(np.exp(geom.w)[None], (geom.tau > 0)[None].astype(float))
+    elif levels is None:
+        levels = survey_levels(survey, model)
+    n = levels.m_lim.shape[1]
     n_sv = _pad(n, SURVEY_PAD)
-    cols = {"m_lim": (m_lim, 1.0), "acc": (acc, False), "valid": (np.ones(n, bool), False),
+    sv = {"level_m_lim": jnp.asarray(pad_rows(levels.m_lim.T, n_sv, 1.0).T),
+          "level_weight": jnp.asarray(pad_rows(levels.weight.T, n_sv, 0.0).T)}
+    cols = {"valid": (np.ones(n, bool), False),
             "inc_bin": (arrays["inc_bin"], 0.0), "node_bin": (arrays["node_bin"], 0.0),
             "m_bin": (survey.m_bin, 1.0), "distance": (survey.distance, 1.0),
             "sigma_m": (survey.sigma_m, 1.0), "n_meas": (survey.n_meas, 1.0),
             "p_bin": (survey.p_bin, 1.0)}
     if geom is not None:
         cols |= {"k_crit": (geom.k_crit, 4.5), "w": (geom.w, 0.0), "tau": (geom.tau, -1.0)}
-    return {k: jnp.asarray(pad_rows(v, n_sv, fill)) for k, (v, fill) in cols.items()}
+    return sv | {k: jnp.asarray(pad_rows(v, n_sv, fill)) for k, (v, fill) in cols.items()}
 
 
 def replicate(key, params: dict, n_det, sv: dict, *, model: ModelConfig, n_pad: int):
@@ -405,8 +424,9 @@ def replicate(key, params: dict, n_det, sv: dict, *, model: ModelConfig, n_pad: 
     mf = mass_function(params, fixed_population(model))
     rate, _, period = _rates(params, mf, sv, model)
     host, mass, n_p, z_b, t = _detected_planets(
-        k_p, n_det, rate, mf, params["sigma_phi_deg"], p.isotropic_fraction, sv["m_lim"],
-        sv["inc_bin"], sv["node_bin"], n_pad=n_pad, period=period)
+        k_p, n_det, rate, mf, params["sigma_phi_deg"], p.isotropic_fraction,
+        (sv["level_m_lim"], sv["level_weight"]), sv["inc_bin"], sv["node_bin"], n_pad=n_pad,
+        period=period)
     k_true = p.period_ratio if period is None else sv["k_crit"][host] * jnp.exp(t)
     obs = _measure_core(k_m, sv["m_bin"][host], sv["distance"][host], sv["sigma_m"][host],
                         sv["n_meas"][host], mass, k_true * sv["p_bin"][host], n_p, z_b,
@@ -424,29 +444,14 @@ UNITS = {"mass": u.M_jup, "mass_err": u.M_jup, "period": u.day, "period_err": u.
 
 
 @jax.jit
-def _n_expected(m_lim, acc, edges, eta, mf):
-    return expected_yield(compress(m_lim, acc, edges), eta, mf)[0]
+def _n_expected(levels, edges, eta, mf):
+    return expected_yield(compress_levels(levels, edges), eta, mf)[0]
 
 
-def draw_mock(model: ModelConfig, key, truth: dict | None = None) -> dict:
-    """Draw a mock catalogue; returns ``survey`` and ``detections`` QTables and ``truth``."""
-    truth = dict(fiducial_params(model) if truth is None else truth)
-    p = model.planets
-    k_s, k_p, k_m = jax.random.split(key, 3)
-    arrays = draw_survey(model, k_s)
-    survey = survey_of(arrays)
-    if p.has_period_law:
-        m_lim = acc = None
-        planets = draw_detected(k_p, survey, arrays, truth, model)
-    else:
-        m_lim, acc = mass_limits_padded(survey, model)
-        planets = draw_detected(k_p, survey, arrays, truth, model, m_lim, acc)
-    obs = measure(k_m, planets, survey, model)
-    n_bin, nd = len(arrays["m1"]), len(planets["host"])
-    ids = np.array([f"B{i:06d}" for i in range(n_bin)])
-
+def survey_table(arrays: dict) -> QTable:
+    """The survey table of a mock (ids ``B000000`` …, units) from :func:`draw_survey` arrays."""
     st = QTable()
-    st["id"] = ids
+    st["id"] = np.array([f"B{i:06d}" for i in range(len(arrays["m1"]))])
     st["distance"] = arrays["distance"] * u.pc
     st["m1"] = arrays["m1"] * u.M_sun
     st["m2"] = arrays["m2"] * u.M_sun
@@ -457,6 +462,40 @@ def draw_mock(model: ModelConfig, key, truth: dict | None = None) -> dict:
     st["inc_bin"] = np.rad2deg(arrays["inc_bin"]) * u.deg
     st["node_bin"] = np.rad2deg(arrays["node_bin"]) * u.deg
     st["e_bin"] = arrays["e_bin"]
+    return st
+
+
+def truth_model(model: ModelConfig) -> dict:
+    """What ``truth.json`` says of the model that drew a mock: the fixed population settings,
+    the model file and every setting."""
+    p = model.planets
+    return {
+        "fixed": {"mass_min_mj": p.mass_min_mj, "mass_cap_mj": p.mass_cap_mj,
+                  "mass_edge_slope": p.mass_edge_slope, "mass_turn_mj": p.mass_turn_mj,
+                  "mass_turn_slope": p.mass_turn_slope, "period_ratio": p.period_ratio,
+                  "isotropic_fraction": p.isotropic_fraction}
+                 | ({"period_ratio_law": p.period_ratio_law,
+                     "period_ratio_span": p.period_ratio_span, "stability": p.stability}
+                    if p.has_period_law else {}),
+        "model": model.source,
+        "model_title": model.title,
+        "settings": model.as_dict(),  # every setting of the model that drew the mock
+    }
+
+
+def draw_mock(model: ModelConfig, key, truth: dict | None = None) -> dict:
+    """Draw a mock catalogue; returns ``survey`` and ``detections`` QTables and ``truth``."""
+    truth = dict(fiducial_params(model) if truth is None else truth)
+    p = model.planets
+    k_s, k_p, k_m = jax.random.split(key, 3)
+    arrays = draw_survey(model, k_s)
+    survey = survey_of(arrays)
+    levels = None if p.has_period_law else survey_levels(survey, model)
+    planets = draw_detected(k_p, survey, arrays, truth, model, levels)
+    obs = measure(k_m, planets, survey, model)
+    n_bin, nd = len(arrays["m1"]), len(planets["host"])
+    st = survey_table(arrays)
+    ids = np.asarray(st["id"])
     dt = QTable()
     dt["id"] = np.array([f"P{i:05d}" for i in range(nd)])
     dt["host_id"] = ids[planets["host"]]
@@ -471,20 +510,12 @@ def draw_mock(model: ModelConfig, key, truth: dict | None = None) -> dict:
         n_expected = float(period_expected_yield(ps, truth["eta"], mf,
                                                  truth["period_ratio_slope"]))
     else:
-        n_expected = float(_n_expected(pad_rows(m_lim, n_sv, 1.0), pad_rows(acc, n_sv, False),
+        n_expected = float(_n_expected(Levels(pad_rows(levels.m_lim.T, n_sv, 1.0).T,
+                                              pad_rows(levels.weight.T, n_sv, 0.0).T),
                                        edges, truth["eta"], mf))
     truth_out = {
         "hyperparameters": {k: float(v) for k, v in truth.items()},
-        "fixed": {"mass_min_mj": p.mass_min_mj, "mass_cap_mj": p.mass_cap_mj,
-                  "mass_edge_slope": p.mass_edge_slope, "mass_turn_mj": p.mass_turn_mj,
-                  "mass_turn_slope": p.mass_turn_slope, "period_ratio": p.period_ratio,
-                  "isotropic_fraction": p.isotropic_fraction}
-                 | ({"period_ratio_law": p.period_ratio_law,
-                     "period_ratio_span": p.period_ratio_span, "stability": p.stability}
-                    if p.has_period_law else {}),
-        "model": model.source,
-        "model_title": model.title,
-        "settings": model.as_dict(),  # every setting of the model that drew the mock
+        **truth_model(model),
         "n_binaries": n_bin,
         "n_planets": nd + planets["n_undetected"],
         "n_detected": nd,
@@ -521,4 +552,4 @@ def write_mock(mock: dict, out_dir: str | Path) -> list[Path]:
 
 
 __all__ = ["draw_detected", "draw_mock", "draw_survey", "measure", "padded_survey",
-           "replicate", "survey_of", "write_mock"]
+           "replicate", "survey_of", "survey_table", "truth_model", "write_mock"]

@@ -23,7 +23,7 @@ from gaiacbp.population.inclination import mutual_inclination_candidates
 from gaiacbp.population.periods import min_critical_ratio
 from gaiacbp.yields.forecast import forecast_edges, run_forecast
 from gaiacbp.yields.periods import PeriodGeometry, PeriodSurvey, period_expected_yield
-from gaiacbp.yields.selection import compress, expected_yield, padded_size
+from gaiacbp.yields.selection import Levels, compress_levels, expected_yield, padded_size
 
 from .likelihood import (
     compress_period_survey,
@@ -100,8 +100,9 @@ def paper_prior_predictive(model: ModelConfig, *, draws: int = 2000, seed: int =
         geom = PeriodGeometry(sample["k_crit"], np.log(sample["m_lim"]), sample["tau"])
         cs = compress_period_survey(geom, model, weights=weights)
     else:
-        cs = compress(jnp.asarray(sample["m_lim"]), jnp.ones(len(weights), bool),
-                      forecast_edges(model), weights=jnp.asarray(weights))
+        cs = compress_levels(Levels(jnp.asarray(sample["level_m_lim"]),
+                                    jnp.asarray(sample["level_weight"])),
+                             forecast_edges(model), weights=jnp.asarray(weights))
     fid = fiducial_params(model)
     fid_exp = float(batched_expected_yield(cs, {k: np.array([v]) for k, v in fid.items()},
                                            model)[0])

@@ -43,8 +43,9 @@ from gaiacbp.physics.precision import sigma_m
 from gaiacbp.population.binaries import draw_binaries, period_fraction
 from gaiacbp.population.periods import min_critical_ratio
 
+from .pdet import detection_model
 from .periods import binary_geometry, detected_fractions
-from .selection import N_MOMENTS, compress, detection_sum, mass_grid, mass_limits
+from .selection import N_MOMENTS, compress_levels, detection_levels, detection_sum, mass_grid
 
 CUMULATIVE_RADII_PC: tuple[float, ...] = (50.0, 100.0, 150.0, 200.0)
 # peak memory per Monte-Carlo binary of the forecast (float64, CPU): the slope of the peak
@@ -93,12 +94,15 @@ def check_forecast_memory(model: ModelConfig) -> None:
 
 
 def accessible_p_max(model: ModelConfig) -> float:
-    """Longest binary period [d] whose planets can be covered by the mission: T/k for a fixed
-    k, T/k_crit,min for the period-ratio population (planets at k ≥ k_crit; binaries above it
-    are counted by their share F_P of the period law and host no detectable planet)."""
+    """Longest binary period [d] whose planets can be detected: x_max T/k for a fixed k (x_max
+    = 1, the mission covering the planet's period, for the step criterion; the largest P_p/T of
+    an injection–recovery table), T/k_crit,min for the period-ratio population (planets at
+    k ≥ k_crit; binaries above it are counted by their share F_P of the period law and host no
+    detectable planet)."""
     p, g = model.planets, model.gaia
-    k = min_critical_ratio(p.stability) if p.has_period_law else p.period_ratio
-    return g.duration_day / k
+    if p.has_period_law:
+        return g.duration_day / min_critical_ratio(p.stability)
+    return float(detection_model(model).x_max) * g.duration_day / p.period_ratio
 
 
 def plan_shells(model: ModelConfig) -> ShellPlan:
@@ -125,8 +129,8 @@ def plan_shells(model: ModelConfig) -> ShellPlan:
 
 
 @partial(jax.jit, static_argnames=("model", "n_total", "n_shell", "edges_key"))
-def _shell_sums(key, mf, eta, r_in, r_out, shell_of, batch_of, *, model, n_total, n_shell,
-                edges_key):
+def _shell_sums(key, mf, eta, r_in, r_out, shell_of, batch_of, detection, *, model, n_total,
+                n_shell, edges_key):
     f, g, p = model.forecast, model.gaia, model.planets
     k_bin, k_r = jax.random.split(key)
     bins = draw_binaries(k_bin, model.binaries, n_total, p_max_day=accessible_p_max(model))
@@ -151,12 +155,13 @@ def _shell_sums(key, mf, eta, r_in, r_out, shell_of, batch_of, *, model, n_total
         m_lim = jnp.exp(geom.w)  # the limit at the stability limit k_crit
         bins = bins | {"k_crit": geom.k_crit, "tau": geom.tau}
     else:
-        m_lim, acc = mass_limits(m_bin, bins["p_bin"], d, sig, g.n_meas,
-                                 period_ratio=p.period_ratio, snr_threshold=g.snr_threshold,
-                                 duration_day=g.duration_day)
-        cs = compress(m_lim, acc, edges, segments=batch_of * n_shell + shell_of,
-                      n_segments=n_batch * n_shell)
+        levels = detection_levels(m_bin, bins["p_bin"], d, sig, g.n_meas,
+                                  period_ratio=p.period_ratio, detection=detection)
+        cs = compress_levels(levels, edges, segments=batch_of * n_shell + shell_of,
+                             n_segments=n_batch * n_shell)
         det = detection_sum(cs, mf).reshape(n_batch, n_shell)
+        m_lim = levels.m_lim[0]  # the limit at the lowest S/N level (the step's M_lim)
+        bins = bins | {"level_m_lim": levels.m_lim, "level_weight": levels.weight}
     # binaries' own signals: resolvability and photocentre S/N
     sig_b = binary_signals(bins["m1"], bins["m2"], bins["p_bin"], d, bins["beta"])
     cos_u, sin_u = jnp.cos(bins["phase"]), jnp.sin(bins["phase"])
@@ -256,7 +261,8 @@ def run_forecast(model: ModelConfig, *, seed: int | None = None, mass_function=N
     edges = tuple(np.asarray(forecast_edges(model)).tolist())
     det, n_res, n_strong, bins, m_lim, d = _shell_sums(
         key, mf, 1.0, jnp.asarray(plan.r_in), jnp.asarray(plan.r_out),
-        jnp.asarray(plan.shell_of), jnp.asarray(plan.batch_of), model=model,
+        jnp.asarray(plan.shell_of), jnp.asarray(plan.batch_of), detection_model(model),
+        model=model,
         n_total=int(plan.n_sample.sum()), n_shell=len(plan.r_out), edges_key=edges,
     )
     det = np.asarray(det)  # [batch, shell] Σ S over each batch's binaries

@@ -137,20 +137,128 @@ def survey_mass_limits_padded(survey: Survey, *, period_ratio, snr_threshold, du
 
 
 @jax.jit
-def _compress_jit(m_lim, accessible, edges):
-    return compress(m_lim, accessible, edges)
+def _levels_jit(survey: Survey, period_ratio, detection):
+    return detection_levels(survey.m_bin, survey.p_bin, survey.distance, survey.sigma_m,
+                            survey.n_meas, period_ratio=period_ratio, detection=detection)
 
 
-def compress_padded(m_lim_mj, accessible, edges) -> CompressedSurvey:
-    """:func:`compress` (one segment) on a padded, jitted path; padding rows are inaccessible."""
-    n_pad = padded_size(len(m_lim_mj))
-    return _compress_jit(jnp.asarray(pad_rows(m_lim_mj, n_pad, 1.0)),
-                         jnp.asarray(pad_rows(accessible, n_pad, False)), jnp.asarray(edges))
+def survey_levels_padded(survey: Survey, *, period_ratio, detection: "DetectionModel"):
+    """:func:`detection_levels` of every survey binary on a padded, jitted path; host arrays
+    [B, n] of the survey's length."""
+    n = survey.m_bin.shape[0]
+    padded = Survey(*(jnp.asarray(pad_rows(x, padded_size(n), 1.0)) for x in survey[:5]))
+    lv = _levels_jit(padded, period_ratio, detection)
+    return Levels(np.asarray(lv.m_lim)[:, :n], np.asarray(lv.weight)[:, :n])
+
+
+@jax.jit
+def _compress_levels_jit(levels, edges):
+    return compress_levels(levels, edges)
+
+
+def compress_levels_padded(levels: "Levels", edges) -> CompressedSurvey:
+    """:func:`compress_levels` (one segment) on a padded, jitted path; padding rows have
+    weight 0."""
+    n_pad = padded_size(levels.m_lim.shape[1])
+    return _compress_levels_jit(Levels(jnp.asarray(pad_rows(np.asarray(levels.m_lim).T, n_pad,
+                                                            1.0).T),
+                                       jnp.asarray(pad_rows(np.asarray(levels.weight).T, n_pad,
+                                                            0.0).T)), jnp.asarray(edges))
+
+
+def smooth_detection_curve(levels: "Levels"):
+    """The step function P_det(M) = Σ_b ΔP_b 1[M ≥ M_lim,b] of each binary as points (ln M, P)
+    [n, B] at the middles of its levels (the last: half a level above its start), through
+    which P_det is interpolated linearly in ln M where it multiplies a smooth integrand (the
+    likelihood's mass integral): the table's levels hold the smooth curve at their middles."""
+    u = np.log(np.asarray(levels.m_lim, float)).T  # [n, B]
+    step = np.diff(u, axis=1)
+    mid = np.concatenate([u[:, :-1] + 0.5 * step, u[:, -1:] + 0.5 * step[:, -1:]], axis=1)
+    return mid, np.cumsum(np.asarray(levels.weight, float), axis=0).T
 
 
 def is_detected(m_planet_mj, m_lim_mj, accessible):
     """The step criterion for a drawn planet: covered period and mass above the limit."""
     return accessible & (as_float(m_planet_mj) >= as_float(m_lim_mj))
+
+
+class DetectionModel(NamedTuple):
+    r"""P_det as a function of the analytic S/N and of x = P_p/T: a step function in S/N.
+
+    P_det = ``prob[c, b]`` for S/N in [``snr[b]``, ``snr[b+1]``) (the last level to S/N → ∞,
+    0 below ``snr[0]``), interpolated linearly in ln x between the nodes ``log_x[c]`` (held
+    constant outside them) and 0 for x > ``x_max``. The step criterion of Sahlmann et al.
+    (2015) is the one-level model of :func:`step_detection`; an injection–recovery table
+    (:mod:`gaiacbp.yields.pdet`) has many levels. By Abel summation a binary whose limit mass at
+    level b is M_lim,b detects a planet of mass M with P_det = Σ_b ΔP_b 1[M ≥ M_lim,b],
+    ΔP_b = P_b − P_{b−1}, so its detected fraction Σ_b ΔP_b S(M_lim,b | Λ) is a sum of
+    step-criterion terms: the survey compresses into one :class:`CompressedSurvey` with
+    weights ΔP_b (:func:`compress_levels`), and an evaluation still costs O(bins).
+    """
+
+    snr: np.ndarray  # [B] S/N levels, ascending
+    log_x: np.ndarray  # [C] ln(P_p/T) nodes, ascending
+    prob: np.ndarray  # [C, B] P_det on [snr_b, snr_b+1) at x node c
+    x_max: np.ndarray  # P_det = 0 above this P_p/T
+    duration_day: np.ndarray  # the mission's length T [d]
+    # (host arrays: a model's detection model is a constant; jitted functions take it as an
+    # argument, where its leaves become arrays)
+
+
+def step_detection(snr_threshold, duration_day) -> DetectionModel:
+    """The paper's step criterion: P_det = 1[S/N ≥ threshold] 1[P_p ≤ T]."""
+    return DetectionModel(np.array([float(snr_threshold)]), np.zeros(1), np.ones((1, 1)),
+                          np.array(1.0), np.array(float(duration_day)))
+
+
+def level_increments(det: DetectionModel, p_planet_day):
+    """ΔP_b(x_j) [B, ...] for planets of period ``p_planet_day`` (x = P_p/T)."""
+    x = as_float(p_planet_day) / det.duration_day
+    lx = jnp.log(x)
+    if det.log_x.shape[0] == 1:
+        p = jnp.broadcast_to(det.prob[0][:, None], (det.prob.shape[1], *jnp.shape(lx)))
+    else:
+        p = jax.vmap(lambda col: jnp.interp(lx, det.log_x, col))(det.prob.T)
+    p = jnp.where(x <= det.x_max, p, 0.0)
+    return jnp.diff(p, axis=0, prepend=jnp.zeros_like(p[:1]))
+
+
+class Levels(NamedTuple):
+    """Per binary and S/N level b: the limit mass M_lim,b [M_J] and the weight ΔP_b."""
+
+    m_lim: jax.Array  # [B, n]
+    weight: jax.Array  # [B, n]
+
+
+def detection_levels(m_bin, p_bin_day, distance_pc, sigma_m_uas, n_meas, *, period_ratio,
+                     detection: DetectionModel) -> Levels:
+    """M_lim at every S/N level of ``detection`` and the level weights ΔP_b(P_p/T), for planets
+    at P_p = k P_bin (the step criterion: one level, weight 1[P_p ≤ T])."""
+    p_planet = as_float(period_ratio) * as_float(p_bin_day)
+    m_lim = jax.vmap(lambda s: mass_limit_mj(m_bin, p_planet, distance_pc, sigma_m_uas, n_meas,
+                                             s))(detection.snr)
+    return Levels(m_lim, level_increments(detection, p_planet))
+
+
+def compress_levels(levels: Levels, edges, *, segments=None, n_segments=None,
+                    weights=None) -> CompressedSurvey:
+    """:func:`compress` of every level with its weights ΔP_b, summed: Σ_j r_det,j compressed
+    (one level of weight 0/1 is exactly :func:`compress` of the step criterion)."""
+    out = None
+    for b in range(levels.m_lim.shape[0]):
+        w = levels.weight[b] if weights is None else levels.weight[b] * as_float(weights)
+        cs = compress(levels.m_lim[b], w != 0.0, edges, segments=segments,
+                      n_segments=n_segments, weights=w)
+        out = cs if out is None else out._replace(n_below=out.n_below + cs.n_below,
+                                                  counts=out.counts + cs.counts,
+                                                  moments=out.moments + cs.moments)
+    return out
+
+
+def detection_probability(m_planet_mj, levels: Levels):
+    """P_det of a planet of mass M around each binary: Σ_b ΔP_b 1[M ≥ M_lim,b]."""
+    above = as_float(m_planet_mj) >= levels.m_lim
+    return jnp.sum(jnp.where(above, levels.weight, 0.0), axis=0)
 
 
 def compress(m_lim_mj, accessible, edges, *, segments=None, n_segments=None, weights=None):
@@ -211,18 +319,27 @@ __all__ = [
     "BIN_WIDTH",
     "N_MOMENTS",
     "CompressedSurvey",
+    "DetectionModel",
+    "Levels",
     "Survey",
     "SURVEY_PAD",
     "compress",
-    "compress_padded",
+    "compress_levels",
+    "compress_levels_padded",
+    "detection_levels",
+    "detection_probability",
     "detection_sum",
     "expected_yield",
     "is_detected",
+    "level_increments",
     "mass_grid",
     "mass_limits",
     "pad_rows",
     "padded_size",
+    "smooth_detection_curve",
+    "step_detection",
     "survey_expected_yield",
     "survey_mass_limits",
+    "survey_levels_padded",
     "survey_mass_limits_padded",
 ]

@@ -1,0 +1,182 @@
+r"""Injection–recovery: which circumbinary planets does the epoch-level fit find?
+
+One batch of an injection campaign draws ``n`` binaries from a binary population
+(:func:`gaiacbp.population.binaries.draw_binaries`: masses, mass ratios, eccentricities and
+photometry; distances uniform in volume to ``r_max_pc``; positions isotropic on the sky), gives
+each a planet, simulates its transits and fits them:
+
+* the planet is placed on the grid of the detection-probability table, not drawn from a mass
+  function: its period P_p = x T with x = P_p/T log-uniform on ``x_range`` (T the mission's
+  length), the binary at P_bin = P_p/k (k = ``period_ratio``), and its mass set so that the
+  **analytic** S/N of the yield model, a₁,ₚ √N_m/σ_m (:func:`gaiacbp.physics.orbits.mass_limit_mj`
+  inverted exactly; N_m and σ_m(G) of the mission and precision model), is log-uniform on
+  ``snr_range``; e_p ~ U(0, ``e_planet_max``), orientations isotropic;
+* transits from the scanning law as flown over the mission's window
+  (:func:`.scanning.transits`, with the DR4 fraction of lost transits), each with the σ_m of the
+  yield model (so the epoch S/N differs from the analytic one only through the number of
+  transits the scanning law gives that sky position);
+* the cascade (:func:`.fitting.fit_cascade`): the statistics of the one- and two-orbit models
+  are kept, so that the threshold can be chosen afterwards.
+
+A *null* batch does the same with no planet: its Δχ² of a second orbit are the false-alarm
+distribution of the same binaries (:func:`.fitting.false_alarm_threshold`).
+
+:func:`recovered` decides detection by what a survey of known binaries can check: the
+two-orbit model is significant (Δχ² = χ²₁ − χ²₂, the weaker orbit's, above the threshold) and its
+inner orbit is the binary's (its period within a factor ``period_tolerance`` of the known P_bin);
+the outer orbit is then the planet candidate, at whatever period the fit found. The epoch-level
+mocks (:mod:`gaiacbp.inference.epoch_mock`) detect by the same rule, so that the table's P_det is
+the probability of what enters their detection lists. (A planet around a binary whose photocentre
+barely moves, f ≈ β, shows as a lone orbit and is not counted: conservative.)
+
+Every draw comes from the batch's key (``campaign.batch_key(seed, index)``), so a batch's result
+depends on neither the number of workers nor the order of the batches.
+"""
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from gaiacbp.physics.orbits import mass_limit_mj
+from gaiacbp.physics.photometry import distance_modulus
+from gaiacbp.physics.precision import sigma_m
+from gaiacbp.population.binaries import BinaryPopulation, draw_binaries, draw_distances
+
+from .detection import snapped_span
+from .epochs import Epochs
+from .fitting import fit_cascade
+from .model import CircumbinarySystem
+from .scanning import DR4_LOSS_FRACTION, WINDOWS, split_transits, transits
+from .simulate import simulate_along_scan
+
+MIN_TRANSITS = 14  # the two-orbit model has 13 linear parameters
+FIT_CHUNK = 128  # systems per compiled cascade call (batches of ~10³ fill the chunks well)
+
+
+class InjectionSettings(NamedTuple):
+    """What an injection batch draws and how it measures (plain values: a campaign parameter).
+
+    ``window``: the scanning law's mission window (``"nominal"``, ``"dr4"``, ``"dr5"``);
+    ``duration_day`` T and ``n_meas`` N_m, ``precision``, ``colour_term``, ``precision_scale``:
+    the analytic S/N of the yield model; ``period_ratio`` k = P_p/P_bin.
+    """
+
+    population: BinaryPopulation
+    window: str = "dr4"
+    duration_day: float = 5.5 * 365.25
+    n_meas: int = 77
+    precision: str = "paper2015"
+    colour_term: bool = True
+    precision_scale: float = 1.0
+    period_ratio: float = 6.0
+    r_max_pc: float = 200.0
+    snr_range: tuple[float, float] = (3.0, 100.0)
+    x_range: tuple[float, float] = (0.02, 3.0)
+    e_planet_max: float = 0.0
+    loss_fraction: float = DR4_LOSS_FRACTION
+
+
+def _log_uniform(key, n, lo_hi):
+    lo, hi = (float(v) for v in lo_hi)
+    return jnp.exp(jax.random.uniform(key, (n,), minval=np.log(lo), maxval=np.log(hi)))
+
+
+def draw_injections(key, n: int, s: InjectionSettings, *, planets: bool = True):
+    """``n`` systems of ``s`` (module docstring): ``(system, ra_deg, dec_deg, truth)`` with
+    ``truth`` a dict of NumPy arrays (``snr`` the analytic S/N, ``x`` = P_p/T, ``m_planet_mj``,
+    ``p_planet``, ``p_bin``, ``sigma_m`` [µas], ``m_bin``, ``distance``, ``gmag``)."""
+    ks = jax.random.split(key, 8)
+    x = _log_uniform(ks[0], n, s.x_range)
+    target = _log_uniform(ks[1], n, s.snr_range)
+    p_planet = x * s.duration_day
+    p_bin = p_planet / s.period_ratio
+    bins = draw_binaries(ks[2], s.population, n)
+    distance = draw_distances(ks[3], s.r_max_pc, n)
+    gmag = bins["abs_g"] + distance_modulus(distance)
+    sig = sigma_m(gmag, bins["vi"] if s.colour_term else None, model=s.precision,
+                  scale=s.precision_scale)
+    m_bin = bins["m1"] + bins["m2"]
+    m_p = mass_limit_mj(m_bin, p_planet, distance, sig, s.n_meas, target)
+    ra = jax.random.uniform(ks[4], (n,), minval=0.0, maxval=360.0)
+    dec = jnp.degrees(jnp.arcsin(jax.random.uniform(ks[5], (n,), minval=-1.0, maxval=1.0)))
+    e_p = jax.random.uniform(ks[6], (n,), maxval=s.e_planet_max)
+    m_p = m_p if planets else jnp.zeros(n)
+    system = CircumbinarySystem(m1=bins["m1"], m2=bins["m2"], p_bin=p_bin, e_bin=bins["e_bin"],
+                                m_planet_mj=m_p, p_planet=p_planet, e_planet=e_p,
+                                distance=distance, beta=bins["beta"], gmag=gmag,
+                                pmra=jnp.zeros(n), pmdec=jnp.zeros(n))
+    truth = {"snr": target if planets else jnp.zeros(n), "x": x, "m_planet_mj": m_p,
+             "p_planet": p_planet, "p_bin": p_bin, "sigma_m": sig, "m_bin": m_bin,
+             "distance": distance, "gmag": gmag}
+    return system, np.asarray(ra), np.asarray(dec), {k: np.asarray(v) for k, v in truth.items()}
+
+
+def padded_epochs(epochs: list[Epochs]):
+    """(t, ψ, f_AL, mask) of per-source epochs, padded to the longest (zeros, mask False)."""
+    n_max = max(max(len(e.t) for e in epochs), 1)
+    mask = np.stack([np.arange(n_max) < len(e.t) for e in epochs])
+    arrays = [np.stack([np.pad(np.asarray(getattr(e, name), float), (0, n_max - len(e.t)))
+                        for e in epochs]) for name in ("t", "psi", "parallax_factor")]
+    return (*arrays, mask)
+
+
+def injection_batch(index: int, seed: int, *, settings: InjectionSettings, n_systems: int,
+                    null_batches_from: int, chunk_size: int = FIT_CHUNK) -> dict:
+    """Campaign task: batch ``index`` of ``n_systems`` injections, or of planet-free nulls when
+    ``index ≥ null_batches_from``; returns the truth and the fit statistics (lists) and the
+    batch's wall and CPU time [s]."""
+    import time
+
+    from gaiacbp.campaign import batch_key
+
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    key = batch_key(seed, index)
+    k_draw, k_loss, k_sim = jax.random.split(key, 3)
+    planets = index < null_batches_from
+    system, ra, dec, truth = draw_injections(k_draw, n_systems, settings, planets=planets)
+    tr = transits(ra, dec, window=settings.window, loss_fraction=settings.loss_fraction,
+                  key=k_loss)
+    t, psi, f, mask = padded_epochs(split_transits(tr, n_systems))
+    n_obs = mask.sum(1)
+    ok = n_obs >= MIN_TRANSITS
+    sim = simulate_along_scan(k_sim, system, t, psi, f,
+                              sigma_mas=jnp.asarray(truth["sigma_m"] / 1000.0)[:, None])
+    start, end = WINDOWS[settings.window]
+    stats = {k: np.full(n_systems, np.nan) for k in ("dchi2_orbit", "dchi2_second", "p_one",
+                                                    "p_inner", "p_outer")}
+    if ok.any():
+        rows = np.flatnonzero(ok)
+        res = fit_cascade(t[rows], psi[rows], f[rows], np.asarray(sim.w)[rows],
+                          np.asarray(sim.sigma)[rows], mask[rows], is_binary=True,
+                          span_day=snapped_span(end - start), chunk_size=chunk_size)
+        fitted = {"dchi2_orbit": res.delta_chi2_orbit, "dchi2_second": res.delta_chi2_second,
+                  "p_one": res.one.period_day[:, 0], "p_inner": res.two.period_day[:, 0],
+                  "p_outer": res.two.period_day[:, 1]}
+        for k, v in fitted.items():
+            stats[k][rows] = np.asarray(v)
+    return {"planets": bool(planets), "wall_s": time.perf_counter() - wall0,
+            "cpu_s": time.process_time() - cpu0, "ra": ra, "dec": dec, "n_obs": n_obs,
+            **{k: truth[k] for k in ("snr", "x", "m_planet_mj", "p_planet", "p_bin", "m_bin",
+                                     "distance", "gmag")}, **stats}
+
+
+def recovered(stats: dict, threshold: float, *, period_tolerance: float = 1.25) -> np.ndarray:
+    """Whether each system passes the detection rule (module docstring), from the statistics
+    of :func:`injection_batch` (arrays or lists: ``dchi2_second``, ``p_inner``, ``p_bin``) and a
+    Δχ² ``threshold``."""
+    d2 = np.nan_to_num(np.asarray(stats["dchi2_second"], float), nan=-np.inf)
+    r = np.abs(np.log(np.asarray(stats["p_inner"], float) / np.asarray(stats["p_bin"], float)))
+    return (d2 > threshold) & (np.nan_to_num(r, nan=np.inf) <= np.log(period_tolerance))
+
+
+__all__ = [
+    "FIT_CHUNK",
+    "MIN_TRANSITS",
+    "InjectionSettings",
+    "draw_injections",
+    "injection_batch",
+    "padded_epochs",
+    "recovered",
+]
