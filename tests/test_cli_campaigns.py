@@ -12,6 +12,7 @@ import contextlib
 import io
 import json
 
+import numpy as np
 import pytest
 
 from gaiacbp.campaign import read_campaign
@@ -70,3 +71,54 @@ def test_sbc_workers_and_scheduler_conflict(tmp_path):
                           tmp_path / "x"])
     assert rc == EXIT_USAGE and "--workers sizes the local cluster" in err
     assert not (tmp_path / "x").exists()
+
+
+# --- gaiacbp pdet build ---------------------------------------------------------------------
+
+PDET_TINY = ["--set", "gaia.mission=dr4", "--injections", "240", "--nulls", "0",
+             "--threshold", "61", "--batch-size", "120", "--seed", "5"]
+
+
+@pytest.mark.slow
+def test_pdet_table_is_the_same_with_one_and_two_workers_and_resumes(tmp_path):
+    """Injection batches are seeded by (seed, index): one worker and two give the same table,
+    bit for bit; a campaign whose batch file was lost (a kill) reruns only that batch and
+    gives the same table again. The table reads back as a monotone detection model and carries
+    its provenance."""
+    from astropy.table import Table
+
+    from gaiacbp.yields.pdet import read_pdet_table
+
+    tables = []
+    for workers in ("1", "2"):
+        out = tmp_path / f"w{workers}.ecsv"
+        rc, _, err = run_cli(["pdet", "build", *PDET_TINY, "--workers", workers, "--out", out,
+                              "--json"])
+        assert rc == 0, err
+        tables.append(Table.read(out))
+    a, b = tables
+    assert np.array_equal(np.asarray(a["p_det"]), np.asarray(b["p_det"]))
+    assert a.meta["recovered"] == b.meta["recovered"] > 0
+    assert a.meta["injections"] == 240 and a.meta["threshold_dchi2"] == 61.0
+    assert a.meta["mission"] == "dr4" and a.meta["seed"] == 5
+    camp = tmp_path / "w1.campaign"
+    (camp / "batch_000001.json").unlink()
+    rc, stdout, err = run_cli(["pdet", "build", *PDET_TINY, "--workers", "1", "--out",
+                               tmp_path / "again.ecsv", "--campaign", camp, "--json"])
+    assert rc == 0, err
+    assert json.loads(stdout)["batches_run"] == 1
+    again = Table.read(tmp_path / "again.ecsv")
+    assert np.array_equal(np.asarray(again["p_det"]), np.asarray(a["p_det"]))
+    det = read_pdet_table(tmp_path / "w1.ecsv")
+    assert np.all(np.diff(det.prob, axis=1) >= 0)
+
+
+def test_pdet_build_refusals(tmp_path):
+    rc, _, err = run_cli(["pdet", "build", "--out", tmp_path / "t.ecsv"])
+    assert rc == EXIT_USAGE and "--threshold DCHI2 or --nulls N" in err
+    rc, _, err = run_cli(["pdet", "build", "--threshold", "60", "--workers", "1",
+                          "--scheduler", "tcp://127.0.0.1:1", "--out", tmp_path / "t.ecsv"])
+    assert rc == EXIT_USAGE and "--workers sizes the local cluster" in err
+    rc, _, err = run_cli(["pdet", "build", "--threshold", "60", "--out", tmp_path / "t.ecsv",
+                          "--model", "models/inference/periods.toml"])
+    assert rc == EXIT_USAGE and "not supported yet" in err

@@ -340,3 +340,39 @@ def test_missing_file(mock_dir, tmp_path):
 def test_bad_output_suffix(mock_dir, tmp_path):
     out = tmp_path / "out" / "x.txt"
     _refused(_fit_args(mock_dir, out), out, "x.txt", ".nc")
+
+
+# --- epoch-level mocks ------------------------------------------------------------------------
+
+@pytest.mark.slow
+def test_epoch_level_mock_writes_a_fittable_catalogue(tmp_path):
+    """``mock --level epochs`` within 25 pc: the detections carry posterior samples in the
+    catalogue's format, the epochs are written for refitting, the truth says how many were
+    fitted and detected; ``fit`` reads the mock and reports the sample diagnostics."""
+    d = tmp_path / "em"
+    rc, out, err = run_cli(["mock", "--level", "epochs", "--set", "mock.r_max_pc=25",
+                            "--set", "gaia.mission=dr4", "--threshold", "61", "--samples", "200",
+                            "--seed", "2", "--write-epochs", "--out", d, "--json"])
+    assert rc == 0, err
+    summary = json.loads(out)
+    assert summary["n_detected"] >= 1 and summary["n_fitted_hosts"] >= summary["n_detected"] - \
+        summary["n_false"]
+    t = QTable.read(d / "detections.ecsv")
+    assert len(t) == summary["n_detected"]
+    assert t["mass_samples"].shape == (len(t), 200) and "period_samples" in t.colnames
+    assert (d / "epochs.ecsv").is_file()
+    truth = json.loads((d / "truth.json").read_text())
+    assert truth["level"] == "epochs" and truth["hyperparameters"]["eta"] == 0.1
+    rc, out, err = run_cli(["fit", d / "detections.ecsv", "--survey", d / "survey.ecsv",
+                            "--set", "gaia.mission=dr4", "--out", tmp_path / "f.nc",
+                            *FIT_SHORT])
+    assert rc == 0, err
+    diag = json.loads(out)["sample_diagnostics"]
+    assert len(diag["n_eff"]) == len(t) and diag["n_eff_min"] > 0
+
+
+def test_epoch_level_mock_refusals(tmp_path):
+    rc, _, err = run_cli(["mock", "--write-epochs", "--out", tmp_path / "m"])
+    assert rc == EXIT_USAGE and "--write-epochs needs --level epochs" in err
+    rc, _, err = run_cli(["mock", "--level", "epochs", "--out", tmp_path / "m"])
+    assert rc == EXIT_USAGE and "--threshold DCHI2" in err

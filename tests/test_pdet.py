@@ -277,7 +277,8 @@ def test_injection_recovery_decision():
     (within the tolerance); the outer orbit's period is not checked."""
     from gaiacbp.astrometry.injection import recovered
 
-    stats_ = {"dchi2_second": [100.0, 100.0, 100.0, 20.0, np.nan],
-              "p_bin": [100.0] * 5,
-              "p_inner": [110.0, 130.0, 90.0, 100.0, np.nan]}
-    np.testing.assert_array_equal(recovered(stats_, 60.0), [True, False, True, False, False])
+    stats_ = {"dchi2_second": [100.0, 100.0, 100.0, 20.0, np.nan, 100.0],
+              "p_bin": [100.0] * 5 + [1.5],  # the last below the fitter's shortest period
+              "p_inner": [110.0, 130.0, 90.0, 100.0, np.nan, 1.5]}
+    np.testing.assert_array_equal(recovered(stats_, 60.0),
+                                  [True, False, True, False, False, False])

@@ -164,6 +164,34 @@ def plot_forecast(fc: Forecast, sample: dict, out_dir) -> list[Path]:
     return paths
 
 
+def plot_pdet(det, path, *, step_snr: float = 20.0, title: str = ""):
+    """P_det against the analytic S/N at each P_p/T node of a detection model (the table's
+    steps), beside the paper's step (S/N ≥ ``step_snr`` and P_p ≤ T); and against P_p/T at a
+    few S/N."""
+    fig, (ax1, ax2) = subplots(2, figsize=(11.0, 4.2))
+    import matplotlib
+
+    snr, x = np.asarray(det.snr), np.exp(np.asarray(det.log_x))
+    cmap = matplotlib.colormaps["viridis"]
+    for c, xc in enumerate(x):
+        ax1.step(snr, det.prob[c], where="post", color=cmap(c / max(len(x) - 1, 1)),
+                 label=f"P_p/T = {xc:.2g}")
+    ax1.step([snr[0], step_snr, snr[-1]], [0, 1, 1], where="post", color="k", ls="--",
+             label=f"step: S/N ≥ {step_snr:g}, P_p ≤ T")
+    ax1.set(xscale="log", xlabel="analytic S/N", ylabel="P_det", ylim=(-0.02, 1.05))
+    ax1.legend(fontsize=7, loc="lower right")
+    for s_val in (10.0, 20.0, 40.0, 80.0):
+        b = int(np.clip(np.searchsorted(snr, s_val, side="right") - 1, 0, len(snr) - 1))
+        ax2.plot(x, det.prob[:, b], "o-", label=f"S/N = {s_val:g}")
+    ax2.plot([x[0], 1.0, 1.0, x[-1]], [1, 1, 0, 0], "k--", label="step")
+    ax2.axvline(float(det.x_max), color="0.6", lw=0.8)
+    ax2.set(xscale="log", xlabel="P_p / T", ylabel="P_det", ylim=(-0.02, 1.05))
+    ax2.legend(fontsize=7)
+    if title:
+        fig.suptitle(title)
+    return save(fig, path)
+
+
 def plot_photocentre_track(track: dict, path, *, sigma_m_uas=None, title=""):
     """Tracks from :func:`gaiacbp.orbits.photocentre_track`, with σ_m as an error bar."""
     fig, ax = subplots(figsize=(5.5, 5.5))

@@ -34,6 +34,13 @@ from .fitting import (
     planet_mass_mj,
     trial_periods,
 )
+from .injection import (
+    FIT_CHUNK,
+    InjectionSettings,
+    draw_injections,
+    injection_batch,
+    recovered,
+)
 from .kepler import eccentric_anomaly, orbit_xy
 from .model import (
     Astrometry,
@@ -140,6 +147,12 @@ __all__: list[str] = [
     "nuts_posterior",
     "snapped_span",
     "solve_sources",
+    # injection: injection-recovery batches and the detection rule
+    "FIT_CHUNK",
+    "InjectionSettings",
+    "draw_injections",
+    "injection_batch",
+    "recovered",
     # epochs: the per-transit container, DR4 / ECSV epoch files
     "EpochBatch",
     "EpochTable",

@@ -18,13 +18,16 @@ each a planet, simulates its transits and fits them:
 * the cascade (:func:`.fitting.fit_cascade`): the statistics of the one- and two-orbit models
   are kept, so that the threshold can be chosen afterwards.
 
-A *null* batch does the same with no planet: its Δχ² of a second orbit are the false-alarm
-distribution of the same binaries (:func:`.fitting.false_alarm_threshold`).
+A *null* batch does the same with no planet and the binaries at the periods of the population's
+own law (1 d – 10 yr for the paper's): its Δχ² of a second orbit are the false-alarm
+distribution of the binaries a survey fits (:func:`.fitting.false_alarm_threshold`).
 
 :func:`recovered` decides detection by what a survey of known binaries can check: the
 two-orbit model is significant (Δχ² = χ²₁ − χ²₂, the weaker orbit's, above the threshold) and its
 inner orbit is the binary's (its period within a factor ``period_tolerance`` of the known P_bin);
-the outer orbit is then the planet candidate, at whatever period the fit found. The epoch-level
+the outer orbit is then the planet candidate, at whatever period the fit found. Binaries with
+P_bin below the fitter's shortest trial period (2 d) are not searched (their planets, at
+P_p < 12 d, have signals far below Gaia's reach anyway). The epoch-level
 mocks (:mod:`gaiacbp.inference.epoch_mock`) detect by the same rule, so that the table's P_det is
 the probability of what enters their detection lists. (A planet around a binary whose photocentre
 barely moves, f ≈ β, shows as a lone orbit and is not counted: conservative.)
@@ -44,14 +47,13 @@ from gaiacbp.physics.photometry import distance_modulus
 from gaiacbp.physics.precision import sigma_m
 from gaiacbp.population.binaries import BinaryPopulation, draw_binaries, draw_distances
 
-from .detection import snapped_span
-from .epochs import Epochs
-from .fitting import fit_cascade
+from .detection import MIN_TRANSITS, snapped_span
+from .epochs import pad_epochs
+from .fitting import FitConfig, fit_cascade
 from .model import CircumbinarySystem
 from .scanning import DR4_LOSS_FRACTION, WINDOWS, split_transits, transits
 from .simulate import simulate_along_scan
 
-MIN_TRANSITS = 14  # the two-orbit model has 13 linear parameters
 FIT_CHUNK = 128  # systems per compiled cascade call (batches of ~10³ fill the chunks well)
 
 
@@ -91,8 +93,10 @@ def draw_injections(key, n: int, s: InjectionSettings, *, planets: bool = True):
     x = _log_uniform(ks[0], n, s.x_range)
     target = _log_uniform(ks[1], n, s.snr_range)
     p_planet = x * s.duration_day
-    p_bin = p_planet / s.period_ratio
     bins = draw_binaries(ks[2], s.population, n)
+    # planet hosts at P_bin = P_p/k; nulls at the population's own periods (the binaries a
+    # survey fits, down to its shortest)
+    p_bin = p_planet / s.period_ratio if planets else bins["p_bin"]
     distance = draw_distances(ks[3], s.r_max_pc, n)
     gmag = bins["abs_g"] + distance_modulus(distance)
     sig = sigma_m(gmag, bins["vi"] if s.colour_term else None, model=s.precision,
@@ -113,15 +117,6 @@ def draw_injections(key, n: int, s: InjectionSettings, *, planets: bool = True):
     return system, np.asarray(ra), np.asarray(dec), {k: np.asarray(v) for k, v in truth.items()}
 
 
-def padded_epochs(epochs: list[Epochs]):
-    """(t, ψ, f_AL, mask) of per-source epochs, padded to the longest (zeros, mask False)."""
-    n_max = max(max(len(e.t) for e in epochs), 1)
-    mask = np.stack([np.arange(n_max) < len(e.t) for e in epochs])
-    arrays = [np.stack([np.pad(np.asarray(getattr(e, name), float), (0, n_max - len(e.t)))
-                        for e in epochs]) for name in ("t", "psi", "parallax_factor")]
-    return (*arrays, mask)
-
-
 def injection_batch(index: int, seed: int, *, settings: InjectionSettings, n_systems: int,
                     null_batches_from: int, chunk_size: int = FIT_CHUNK) -> dict:
     """Campaign task: batch ``index`` of ``n_systems`` injections, or of planet-free nulls when
@@ -138,7 +133,8 @@ def injection_batch(index: int, seed: int, *, settings: InjectionSettings, n_sys
     system, ra, dec, truth = draw_injections(k_draw, n_systems, settings, planets=planets)
     tr = transits(ra, dec, window=settings.window, loss_fraction=settings.loss_fraction,
                   key=k_loss)
-    t, psi, f, mask = padded_epochs(split_transits(tr, n_systems))
+    b = pad_epochs(split_transits(tr, n_systems))
+    t, psi, f, mask = b.t, b.psi, b.parallax_factor, b.mask
     n_obs = mask.sum(1)
     ok = n_obs >= MIN_TRANSITS
     sim = simulate_along_scan(k_sim, system, t, psi, f,
@@ -162,21 +158,23 @@ def injection_batch(index: int, seed: int, *, settings: InjectionSettings, n_sys
                                      "distance", "gmag")}, **stats}
 
 
-def recovered(stats: dict, threshold: float, *, period_tolerance: float = 1.25) -> np.ndarray:
+def recovered(stats: dict, threshold: float, *, period_tolerance: float = 1.25,
+              p_bin_min: float = FitConfig().p_min_day) -> np.ndarray:
     """Whether each system passes the detection rule (module docstring), from the statistics
     of :func:`injection_batch` (arrays or lists: ``dchi2_second``, ``p_inner``, ``p_bin``) and a
-    Δχ² ``threshold``."""
+    Δχ² ``threshold``. Binaries below the fitter's shortest trial period ``p_bin_min`` are not
+    searched: their own orbit cannot be fitted, and its residuals would pose as a second orbit."""
     d2 = np.nan_to_num(np.asarray(stats["dchi2_second"], float), nan=-np.inf)
-    r = np.abs(np.log(np.asarray(stats["p_inner"], float) / np.asarray(stats["p_bin"], float)))
-    return (d2 > threshold) & (np.nan_to_num(r, nan=np.inf) <= np.log(period_tolerance))
+    p_bin = np.asarray(stats["p_bin"], float)
+    r = np.abs(np.log(np.asarray(stats["p_inner"], float) / p_bin))
+    return ((d2 > threshold) & (np.nan_to_num(r, nan=np.inf) <= np.log(period_tolerance))
+            & (p_bin >= p_bin_min))
 
 
 __all__ = [
     "FIT_CHUNK",
-    "MIN_TRANSITS",
     "InjectionSettings",
     "draw_injections",
     "injection_batch",
-    "padded_epochs",
     "recovered",
 ]

@@ -78,6 +78,8 @@ def cmd_pdet_build(args) -> int:
     check_writable(out)
     campaign = Path(args.campaign) if args.campaign else out.with_suffix(".campaign")
     check_writable(campaign, folder=True)
+    if args.plot:
+        check_writable(args.plot)
     path = Path(args.model or (models_dir() / "sahlmann2015.toml")).resolve()
     model = load_model(path, args.set or [])
     fap = SURVEY_FAP if args.fap is None else args.fap
@@ -87,6 +89,13 @@ def cmd_pdet_build(args) -> int:
                              seed=args.seed, scheduler=args.scheduler, n_workers=args.workers,
                              worker_setup=enable_x64, progress=not args.json, model_name=name)
     write_table(table, out)
+    if args.plot:
+        from gaiacbp.plots import plot_pdet
+        from gaiacbp.yields.pdet import read_pdet_table
+
+        plot_pdet(read_pdet_table(out), args.plot, step_snr=model.gaia.snr_threshold,
+                  title=f"P_det from {table.meta['injections']} injections "
+                  f"({model.gaia.mission})")
     m = table.meta
     if args.json:
         dump({k: m[k] for k in ("mission", "injections", "recovered", "nulls",
@@ -146,6 +155,7 @@ def add_commands(sub) -> None:
                    help="systems per task (fitted in compiled chunks of 128)")
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--out", required=True, help="the table (.ecsv)")
+    b.add_argument("--plot", metavar="PNG", help="also draw P_det against S/N and P_p/T")
     b.add_argument("--campaign", help="campaign folder, resumed if it exists (default: OUT "
                    "with the suffix .campaign)")
     b.add_argument("--scheduler", metavar="ADDRESS",

@@ -4,7 +4,7 @@ line."""
 import sys
 from pathlib import Path
 
-from ._common import check_out, check_writable, dump, positive_int
+from ._common import UsageError, check_out, check_writable, dump, positive_int
 
 
 def _common_model(p) -> None:
@@ -27,6 +27,10 @@ def cmd_mock(args) -> int:
     out = Path(args.out)
     check_writable(out, folder=True)
     model = _load(args)
+    if args.level == "epochs":
+        return _epoch_mock(args, model, out)
+    if args.write_epochs:
+        raise UsageError("mock: --write-epochs needs --level epochs")
     mock = draw_mock(model, jax.random.key(args.seed))
     paths = write_mock(mock, out)
     t = mock["truth"]
@@ -41,6 +45,44 @@ def cmd_mock(args) -> int:
               f"(expected {t['n_expected']:.1f})")
         for p in paths:
             print(f"  wrote {p}")
+    return 0
+
+
+def _epoch_mock(args, model, out: Path) -> int:
+    """``gaiacbp mock --level epochs``: the detection list of epoch-level fits."""
+    import jax
+
+    from gaiacbp.inference.epoch_mock import draw_epoch_mock
+    from gaiacbp.inference.mock import write_mock
+    from gaiacbp.io import read_table, write_table
+
+    if args.threshold is not None:
+        threshold, source = args.threshold, "--threshold"
+    elif model.gaia.detection == "injection_recovery":
+        threshold = float(read_table(model.gaia.pdet_table).meta["threshold_dchi2"])
+        source = f"the P_det table {model.gaia.pdet_table}"
+    else:
+        raise UsageError("mock --level epochs: give --threshold DCHI2, or a model with "
+                         "gaia.detection = \"injection_recovery\" (its table's threshold)")
+    mock = draw_epoch_mock(model, jax.random.key(args.seed), threshold=threshold,
+                           null_fraction=args.null_fraction, n_samples=args.samples,
+                           keep_epochs=args.write_epochs, progress=not args.json)
+    paths = write_mock(mock, out)
+    if args.write_epochs:
+        write_table(mock["epochs"], out / "epochs.ecsv")
+        paths.append(out / "epochs.ecsv")
+    t = mock["truth"]
+    keys = ("n_binaries", "n_planets", "n_fitted_hosts", "n_fitted_nulls", "n_detected",
+            "n_false", "n_false_expected", "threshold_dchi2", "hyperparameters")
+    if args.json:
+        dump({k: t[k] for k in keys} | {"files": [str(p) for p in paths]})
+        return 0
+    print(f"epoch-level mock ({model.source}, seed {args.seed}): {t['n_binaries']} binaries, "
+          f"{t['n_planets']} planets ({t['n_fitted_hosts']} within reach of the fitter), "
+          f"{t['n_fitted_nulls']} planet-free binaries fitted; {t['n_detected']} detected at "
+          f"Δχ² > {threshold:.1f} ({source}), {t['n_false']} false alarms")
+    for p in paths:
+        print(f"  wrote {p}")
     return 0
 
 
@@ -94,10 +136,12 @@ def cmd_fit(args) -> int:
     plot_corner({k: res.idata.posterior[k].values for k in res.names}, res.names,
                 f"{stem}_corner.png", truth=marks)
     plot_posterior_predictive(res.idata, f"{stem}_ppc.png")
-    for msg in health_warnings(summary, res.divergences):
+    for msg in health_warnings(summary, res.divergences, res.sample_diagnostics):
         print(f"WARNING: {msg}", file=sys.stderr)
     if args.json:
-        dump(summary)
+        extra = {} if res.sample_diagnostics is None else {
+            "sample_diagnostics": res.sample_diagnostics}
+        dump(summary | extra)
     else:
         print_summary(summary, res)
         print(f"wrote {out}, {stem}_corner.png, {stem}_ppc.png")
@@ -135,6 +179,19 @@ def add_commands(sub) -> None:
     _common_model(m)
     m.add_argument("--seed", type=int, default=0)
     m.add_argument("--out", required=True, help="output folder")
+    m.add_argument("--level", choices=("summary", "epochs"), default="summary",
+                   help="summary: measurements with rule-of-thumb errors (default); epochs: "
+                   "every planet host (and a fraction of the planet-free binaries) simulated "
+                   "transit by transit and fitted, the detections with posterior samples")
+    m.add_argument("--threshold", type=float, metavar="DCHI2",
+                   help="--level epochs: detection threshold (default: the model's P_det "
+                   "table's)")
+    m.add_argument("--null-fraction", type=float, default=0.1,
+                   help="--level epochs: fraction of the planet-free binaries fitted")
+    m.add_argument("--samples", type=positive_int, default=1000,
+                   help="--level epochs: posterior samples per detection")
+    m.add_argument("--write-epochs", action="store_true",
+                   help="--level epochs: also write the simulated transits (epochs.ecsv)")
     m.add_argument("--json", action="store_true")
     m.set_defaults(func=cmd_mock)
 

@@ -23,6 +23,11 @@ isotropic for the isotropic fraction; circular). Then, transit by transit:
   (:func:`gaiacbp.astrometry.posterior.detection_table`: mass, Φ (either node candidate) and
   period samples under the interim prior).
 
+A detection whose mass samples all lie outside the population's support (above M_cap: a brown
+dwarf or a star as far as the fit can tell, mostly long-period orbits fitted from part of an
+orbit) leaves the list, as a planet survey's mass cut would; the truth counts them
+(``n_rejected``). This cut is on measured masses and not part of P_det.
+
 False alarms: the fitted fraction f of the planet-free binaries contributes its detections as
 they come; the expected number over all of them, (false alarms in the subsample)/f, is reported
 in the truth (``n_false_expected``). At the survey's false-alarm probability (2.5e-6 per binary)
@@ -39,9 +44,10 @@ import jax.numpy as jnp
 import numpy as np
 from astropy.table import QTable
 
-from gaiacbp.astrometry.detection import snapped_span
+from gaiacbp.astrometry.detection import MIN_TRANSITS, snapped_span
+from gaiacbp.astrometry.epochs import pad_epochs
 from gaiacbp.astrometry.fitting import FitConfig, fit_cascade
-from gaiacbp.astrometry.injection import FIT_CHUNK, padded_epochs, recovered
+from gaiacbp.astrometry.injection import FIT_CHUNK, recovered
 from gaiacbp.astrometry.model import CircumbinarySystem
 from gaiacbp.astrometry.posterior import EpochData, detection_table, laplace_posterior
 from gaiacbp.astrometry.scanning import DR4_LOSS_FRACTION, WINDOWS, split_transits, transits
@@ -55,6 +61,8 @@ from gaiacbp.population.inclination import (
     sample_isotropic,
 )
 from gaiacbp.population.massfunction import quantile
+from gaiacbp.yields.pdet import detection_model
+from gaiacbp.yields.selection import detection_levels
 
 from .likelihood import fiducial_params, fixed_population, mass_function
 from .mock import draw_survey, survey_table, truth_model
@@ -77,6 +85,19 @@ def _planets(key, arrays: dict, params: dict, model: ModelConfig) -> dict:
     phi = np.arccos(np.clip(np.sum(np.asarray(n_p) * np.asarray(z_b), -1), -1.0, 1.0))
     return {"host": host, "mass": np.where(host, mass, 0.0), "inc": inc_p, "node": node_p,
             "phi": phi, "period": model.planets.period_ratio * arrays["p_bin"]}
+
+
+def _within_support(detections, arrays: dict, host_rows, model: ModelConfig) -> np.ndarray:
+    """Detections with at least one mass sample inside the population's support, [max(M_lim
+    at the lowest S/N level, M_min), M_cap] (the likelihood's condition)."""
+    p = model.planets
+    a = {k: np.asarray(v)[host_rows] for k, v in arrays.items()}
+    lv = detection_levels(a["m1"] + a["m2"], a["p_bin"], a["distance"], a["sigma_m"],
+                          a["n_meas"], period_ratio=p.period_ratio,
+                          detection=detection_model(model))
+    lo = np.maximum(np.asarray(lv.m_lim[0]), p.mass_min_mj)[:, None]
+    ms = np.asarray(getattr(detections["mass_samples"], "value", detections["mass_samples"]))
+    return np.any((ms >= lo) & (ms <= p.mass_cap_mj), axis=1)
 
 
 def draw_epoch_mock(model: ModelConfig, key, *, threshold: float, null_fraction: float = 0.1,
@@ -107,7 +128,8 @@ def draw_epoch_mock(model: ModelConfig, key, *, threshold: float, null_fraction:
     tr = transits(ra[rows], dec[rows], window=window, loss_fraction=DR4_LOSS_FRACTION,
                   key=k_loss)
     epochs = split_transits(tr, len(rows))
-    t, psi, f, mask = padded_epochs(epochs)
+    batch = pad_epochs(epochs)
+    t, psi, f, mask = batch.t, batch.psi, batch.parallax_factor, batch.mask
     a = {k: jnp.asarray(v[rows]) for k, v in arrays.items()}
     system = CircumbinarySystem(
         m1=a["m1"], m2=a["m2"], p_bin=a["p_bin"], e_bin=a["e_bin"], inc_bin=a["inc_bin"],
@@ -120,7 +142,7 @@ def draw_epoch_mock(model: ModelConfig, key, *, threshold: float, null_fraction:
     sim = simulate_along_scan(k_sim, system, t, psi, f, sigma_mas=jnp.asarray(sigma)[:, None])
     w = np.asarray(sim.w)
     n_obs = mask.sum(1)
-    fit_ok = n_obs >= 14
+    fit_ok = n_obs >= MIN_TRANSITS
     stats = {"dchi2_second": np.full(len(rows), np.nan), "p_inner": np.full(len(rows), np.nan),
              "p_bin": arrays["p_bin"][rows]}
     res = None
@@ -149,8 +171,12 @@ def draw_epoch_mock(model: ModelConfig, key, *, threshold: float, null_fraction:
                                  m_bin_err=mk.binary_mass_frac_err * m_bin, key=k_post,
                                  span_day=span)
         detections = detection_table(post, ids[rows[det_rows]], key=k_tab, n_samples=n_samples)
+        inside = _within_support(detections, arrays, rows[det_rows], model)
+        rejected = [str(h) for h in np.asarray(detections["host_id"])[~inside]]
+        detections = detections[inside]
+        det_rows = det_rows[inside]
     else:
-        detections = QTable()
+        detections, rejected = QTable(), []
     hosts_all = int(pl["host"].sum())
     n_null_fit = int(nulls.sum())
     false = found & ~pl["host"][rows]
@@ -161,6 +187,7 @@ def draw_epoch_mock(model: ModelConfig, key, *, threshold: float, null_fraction:
         "null_fraction": null_fraction, "n_binaries": n, "n_planets": hosts_all,
         "n_fitted_hosts": int((pl["host"] & reachable).sum()), "n_fitted_nulls": n_null_fit,
         "n_detected": int(found.sum()), "n_false": int(false.sum()),
+        "n_rejected": len(rejected), "rejected_host_ids": rejected,
         "n_false_expected": (float(false.sum()) / null_fraction if null_fraction > 0
                              else math.nan),
         "planets": [{"host_id": str(ids[r]), "is_planet": bool(pl["host"][r]),

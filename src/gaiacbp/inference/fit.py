@@ -19,7 +19,14 @@ import numpy as np
 from gaiacbp.config import ModelConfig
 
 from .catalogue import read_detections, read_survey
-from .likelihood import prepare_data, resolve_priors, survey_arrays
+from .likelihood import (
+    SAMPLE_ESS_MIN,
+    fixed_population,
+    prepare_data,
+    resolve_priors,
+    sample_effective_sizes,
+    survey_arrays,
+)
 from .predictive import (
     batched_expected_yield,
     catalogue_statistics,
@@ -44,6 +51,9 @@ class FitResult:
     num_steps_mean: float
     divergences: int
     wall_s: float
+    # detections given as posterior samples (fixed k): effective samples per detection and the
+    # Monte-Carlo variance of ln L over posterior draws (None otherwise)
+    sample_diagnostics: dict | None = None
 
 
 def fit_catalogue(detections_path, survey_path, model: ModelConfig, *, chains=None,
@@ -103,7 +113,29 @@ def fit_catalogue(detections_path, survey_path, model: ModelConfig, *, chains=No
         attrs={"model": model.source, "survey": str(survey_path),
                "detections": str(detections_path), "inference_library": "numpyro"},
     )
-    return FitResult(idata, names, run.num_steps_mean, run.divergences, run.wall_s)
+    diag = None
+    if data.detections.mass_samples is not None and data.detections.period is None:
+        diag = sample_diagnostics(draws, data, model, n_detections=len(host))
+    return FitResult(idata, names, run.num_steps_mean, run.divergences, run.wall_s, diag)
+
+
+def sample_diagnostics(draws: dict, data, model: ModelConfig, *, n_detections: int) -> dict:
+    """Effective samples per detection (:func:`gaiacbp.inference.likelihood.
+    sample_effective_sizes`) at the posterior mean of the hyperparameters, and the Monte-Carlo
+    variance of ln L over the posterior draws ``draws`` (median and 95th percentile)."""
+    fixed = fixed_population(model)
+    full = {k: jnp.asarray(v) for k, v in draws.items()}
+    mean = {k: jnp.mean(v) for k, v in full.items()}
+    n_eff, _ = sample_effective_sizes(mean, data, fixed)
+    n_eff = np.asarray(n_eff)[:n_detections]
+    _, var = jax.vmap(lambda p: sample_effective_sizes(p, data, fixed))(full)
+    var = np.asarray(var)
+    return {"n_eff_min": float(n_eff.min()) if n_eff.size else None,
+            "n_eff_median": float(np.median(n_eff)) if n_eff.size else None,
+            "n_below_floor": int(np.sum(n_eff < SAMPLE_ESS_MIN)), "floor": SAMPLE_ESS_MIN,
+            "n_eff": n_eff.tolist(),
+            "lnl_mc_variance_median": float(np.median(var)),
+            "lnl_mc_variance_q95": float(np.quantile(var, 0.95))}
 
 
 def _survey_angle(cols: dict, name: str, key) -> np.ndarray:
@@ -134,9 +166,18 @@ def summarize(idata: az.InferenceData, names: list[str]) -> dict[str, dict[str, 
     return out
 
 
-def health_warnings(summary: dict, divergences: int) -> list[str]:
-    """The convergence guards, as messages (empty when healthy)."""
+def health_warnings(summary: dict, divergences: int, samples: dict | None = None) -> list[str]:
+    """The convergence guards and, for sample catalogues, the Monte-Carlo guards of the
+    per-detection sample means, as messages (empty when healthy)."""
     msgs = []
+    if samples is not None and samples["n_below_floor"]:
+        msgs.append(f"{samples['n_below_floor']} detections have fewer than {samples['floor']:g} "
+                    f"effective posterior samples at the fitted hyperparameters (minimum "
+                    f"{samples['n_eff_min']:.1f}): their sample means are noisy; give more "
+                    "samples per detection")
+    if samples is not None and samples["lnl_mc_variance_q95"] > 1.0:
+        msgs.append(f"Monte-Carlo variance of ln L up to {samples['lnl_mc_variance_q95']:.2f} "
+                    "(95th percentile over the posterior) > 1")
     for name, s in summary.items():
         if not s["r_hat"] <= RHAT_MAX:
             msgs.append(f"R-hat of {name} = {s['r_hat']:.3f} > {RHAT_MAX}: chains disagree")
@@ -156,7 +197,12 @@ def print_summary(summary: dict, result: FitResult, file=sys.stdout) -> None:
               f"{s['r_hat']:6.3f} {s['ess_bulk']:8.0f}", file=file)
     print(f"NUTS: {result.num_steps_mean:.1f} steps per iteration, {result.divergences} "
           f"divergences, {result.wall_s:.1f} s", file=file)
+    if (d := result.sample_diagnostics) is not None:
+        print(f"posterior samples: effective samples per detection min {d['n_eff_min']:.1f}, "
+              f"median {d['n_eff_median']:.0f} (floor {d['floor']:g}); Monte-Carlo variance "
+              f"of ln L {d['lnl_mc_variance_median']:.3f} (median over the posterior), "
+              f"{d['lnl_mc_variance_q95']:.3f} (95%)", file=file)
 
 
 __all__ = ["ESS_MIN", "RHAT_MAX", "FitResult", "fit_catalogue", "health_warnings",
-           "print_summary", "sampled_names", "summarize"]
+           "print_summary", "sample_diagnostics", "sampled_names", "summarize"]

@@ -233,12 +233,35 @@ def log_sample_term(det: Detections, mf: MassFunction, sigma_phi_deg, isotropic_
     """ln (1/S) Σ_s P_det(M_s) p(M_s|Λ) 4π p(n_s|σ_Φ) per detection given as posterior
     samples (P_det = 1[M_lim ≤ M_s] for the step criterion; it is in ``sample_weight``): the
     population density over the interim prior (uniform in M, isotropic normal)."""
+    lp = _log_sample_weights(det, mf, sigma_phi_deg, isotropic_fraction)
+    return jax.nn.logsumexp(lp, axis=-1) - jnp.log(det.mass_samples.shape[-1])
+
+
+def _log_sample_weights(det: Detections, mf: MassFunction, sigma_phi_deg, isotropic_fraction):
+    """ln of each sample's term of :func:`log_sample_term` [n, S] (−∞: left out)."""
     lp = (log_pdf(det.mass_samples, mf) + LOG_4PI
           + log_population_normal_density(det.phi_samples, sigma_phi_deg, isotropic_fraction))
-    lp = jnp.where(det.sample_weight > 0, lp + jnp.log(jnp.where(det.sample_weight > 0,
-                                                                 det.sample_weight, 1.0)),
-                   -jnp.inf)
-    return jax.nn.logsumexp(lp, axis=-1) - jnp.log(det.mass_samples.shape[-1])
+    return jnp.where(det.sample_weight > 0, lp + jnp.log(jnp.where(det.sample_weight > 0,
+                                                                   det.sample_weight, 1.0)),
+                     -jnp.inf)
+
+
+SAMPLE_ESS_MIN: float = 20.0  # effective samples per detection below which a fit warns
+
+
+def sample_effective_sizes(params: dict, data: PopulationData, fixed: FixedPopulation):
+    r"""Per detection given as posterior samples: the effective number of samples of its sample
+    mean at hyperparameters ``params``, N_eff,i = (Σ_s w_s)² / Σ_s w_s², and the Monte-Carlo
+    variance of the estimated ln L, Σ_i (1/N_eff,i − 1/S) (the delta method for the log of a
+    sample mean; Talbot & Golomb 2023 ask for ≲ 1). Returns (N_eff [n], variance); padding rows
+    have N_eff = S. The fixed-k model only."""
+    det = data.detections
+    mf = mass_function(params, fixed)
+    lp = _log_sample_weights(det, mf, params["sigma_phi_deg"], fixed.isotropic_fraction)
+    n_s = lp.shape[-1]
+    n_eff = jnp.exp(2.0 * jax.nn.logsumexp(lp, axis=-1) - jax.nn.logsumexp(2.0 * lp, axis=-1))
+    n_eff = jnp.where(det.weight > 0, n_eff, float(n_s))
+    return n_eff, jnp.sum(jnp.where(det.weight > 0, 1.0 / n_eff - 1.0 / n_s, 0.0))
 
 
 def log_likelihood(params: dict, data: PopulationData, fixed: FixedPopulation):
@@ -640,6 +663,7 @@ def _sample_arrays(det_cols: dict, m_lim_h, p, where: str, *, sample_ok=None):
 __all__ = [
     "Detections",
     "FixedPopulation",
+    "SAMPLE_ESS_MIN",
     "compress_period_survey",
     "PopulationData",
     "fiducial_params",
@@ -655,5 +679,6 @@ __all__ = [
     "prepare_data",
     "prior_distribution",
     "resolve_priors",
+    "sample_effective_sizes",
     "survey_arrays",
 ]

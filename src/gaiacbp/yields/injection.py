@@ -3,8 +3,12 @@ r"""Building the detection-probability table P_det(S/N, P_p/T) by injection–re
 :func:`build_pdet_table` runs an injection campaign (:mod:`gaiacbp.astrometry.injection` on
 :mod:`gaiacbp.campaign`) over the model file's binary population, mission and precision model:
 ``injections`` planets on a grid log-uniform in the analytic S/N and in x = P_p/T, and ``nulls``
-planet-free binaries whose Δχ² of a second orbit set the detection threshold at the false-alarm
-probability ``fap`` (:func:`gaiacbp.astrometry.fitting.false_alarm_threshold`; default
+planet-free binaries (at the population's own periods) whose statistic under the detection rule
+(a spurious orbit shorter than the binary's leaves the inner orbit elsewhere and is not a planet
+candidate: the fraction f of the nulls whose inner orbit is at the binary's period, and the
+Δχ² of their second orbit) set the detection threshold x at the false-alarm probability
+``fap`` = f P(Δχ² > x | inner orbit at P_bin) (the tail of
+:func:`gaiacbp.astrometry.fitting.false_alarm_threshold`; default
 :data:`gaiacbp.astrometry.detection.SURVEY_FAP`, < 1 false detection in the fiducial 200-pc
 survey), unless a ``threshold`` is given.
 
@@ -133,11 +137,20 @@ def build_pdet_table(model: ModelConfig, injections: int, out_campaign: str | Pa
 
     inj, null = res.results[:n_inj], res.results[n_inj:]
     meta_thr = {}
-    if threshold is None:
-        thr = false_alarm_threshold(stack(null, "dchi2_second"), fap)
+    if threshold is None:  # the nulls' statistic under the detection rule (0 where it fails)
+        n_cols = {k: stack(null, k) for k in ("dchi2_second", "p_inner", "p_bin")}
+        passes = recovered(n_cols, -np.inf, period_tolerance=PERIOD_TOLERANCE)
+        f_pass = float(np.mean(passes))
+        if passes.sum() < 20:
+            raise InputError(f"pdet build: only {passes.sum()} of {passes.size} nulls pass the "
+                             "detection rule's period check; use more --nulls")
+        # FAP = f_pass P(Δχ² > x | the rule's period check passes)
+        thr = false_alarm_threshold(n_cols["dchi2_second"][passes], fap / f_pass,
+                                    tail_fraction=max(0.1, 12.0 / passes.sum()))
         threshold = thr.value
-        meta_thr = {"threshold_error": thr.error, "n_null": thr.n_null, "null_tail": {
-            "u": thr.u, "scale": thr.scale, "n_tail": thr.n_tail}}
+        meta_thr = {"threshold_error": thr.error, "n_null": int(passes.size),
+                    "null_pass_fraction": f_pass, "null_tail": {
+                        "u": thr.u, "scale": thr.scale, "n_tail": thr.n_tail}}
     cols = {k: stack(inj, k) for k in ("snr", "x", "p_bin", "dchi2_second", "p_inner")}
     found = recovered(cols, threshold, period_tolerance=PERIOD_TOLERANCE)
     grid = pdet_grid(cols["snr"], cols["x"], found, snr_range=settings.snr_range,

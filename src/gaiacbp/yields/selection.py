@@ -27,6 +27,15 @@ edges. One evaluation then costs O(bins),
 independent of the survey size. Binaries below M_min (S = 1) and above M_cap (S = 0) are
 counted, not binned. This function serves the forecast (η, Λ fixed, one survey per shell), the
 mock generator (the same step criterion per drawn planet) and the likelihood's selection term.
+
+**Detection models.** The step is one case of a :class:`DetectionModel`: P_det as a step
+function of the analytic S/N on levels s_b (and of x = P_p/T), e.g. from injection–recovery
+(:mod:`gaiacbp.yields.pdet`). By Abel summation a binary's detected fraction is
+Σ_b ΔP_b(x_j) S(M_lim,j(s_b) | Λ): each level is a step criterion with a weight, so the survey
+compresses into the same moments with weights ΔP_b (:func:`compress_levels`), and an
+evaluation still costs O(bins). The mocks draw a planet's level with probability
+∝ ΔP_b S(M_lim,b), then its mass above M_lim,b; the likelihood's mass integral weights the
+measurement window with P_det(M) (:func:`smooth_detection_curve`).
 """
 
 import math
