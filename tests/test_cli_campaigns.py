@@ -75,8 +75,8 @@ def test_sbc_workers_and_scheduler_conflict(tmp_path):
 
 # --- gaiacbp pdet build ---------------------------------------------------------------------
 
-PDET_TINY = ["--set", "gaia.mission=dr4", "--injections", "240", "--nulls", "0",
-             "--threshold", "61", "--batch-size", "120", "--seed", "5"]
+PDET_TINY = ["--set", "gaia.mission=dr4", "--injections", "400", "--nulls", "0",
+             "--threshold", "51", "--batch-size", "200", "--seed", "5"]
 
 
 @pytest.mark.slow
@@ -99,7 +99,7 @@ def test_pdet_table_is_the_same_with_one_and_two_workers_and_resumes(tmp_path):
     a, b = tables
     assert np.array_equal(np.asarray(a["p_det"]), np.asarray(b["p_det"]))
     assert a.meta["recovered"] == b.meta["recovered"] > 0
-    assert a.meta["injections"] == 240 and a.meta["threshold_dchi2"] == 61.0
+    assert a.meta["injections"] == 400 and a.meta["threshold_dchi2"] == 51.0
     assert a.meta["mission"] == "dr4" and a.meta["seed"] == 5
     camp = tmp_path / "w1.campaign"
     (camp / "batch_000001.json").unlink()

@@ -230,6 +230,7 @@ def test_fit_empty_detection_list(mock_dir, tmp_path):
     assert out.is_file()
 
 
+@pytest.mark.slow  # ~85 s: two fits
 def test_fit_posterior_samples(tmp_path):
     """A mock whose detections carry posterior samples fits from the samples; the posterior
     agrees with the fit of the same detections' Gaussian summaries (shared seed: identical

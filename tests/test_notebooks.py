@@ -1,4 +1,5 @@
-"""Execute every notebook in notebooks/ (at reduced size) so that none can rot.
+"""Execute every notebook in notebooks/ (at reduced size) so that none can rot (04–07, the
+slowest, only with `pytest -m slow`).
 
 Notebooks read ``GAIACBP_QUICK=1`` from the environment and shrink their sample sizes. Each must
 run top to bottom without error; their own cells assert what they show. The notebooks are stored
@@ -17,7 +18,14 @@ NOTEBOOK_DIR = Path(__file__).resolve().parents[1] / "notebooks"
 NOTEBOOKS = sorted(NOTEBOOK_DIR.glob("*.ipynb"))
 
 
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
+# the notebooks of the epoch-level layer, the calibration and the periods take 1.5–4.5 min
+# each even at reduced size (fits and XLA compilation): opt-in (`pytest -m slow`)
+SLOW_NOTEBOOKS = ("04-", "05-", "06-", "07-")
+RUNS = [pytest.param(p, marks=pytest.mark.slow) if p.stem.startswith(SLOW_NOTEBOOKS) else p
+        for p in NOTEBOOKS]
+
+
+@pytest.mark.parametrize("path", RUNS, ids=[p.stem for p in NOTEBOOKS])
 def test_notebook_runs(path, tmp_path, monkeypatch):
     monkeypatch.setenv("GAIACBP_QUICK", "1")
     monkeypatch.setenv("MPLBACKEND", "Agg")

@@ -72,6 +72,7 @@ def test_chunk_length_divides_both_phases():
     assert _chunk_length(997, 1000, 100) == 1
 
 
+@pytest.mark.slow  # ~90 s: a second sampler run
 def test_agrees_with_numpyro_mcmc(model, sampler, runs):
     """Same kernel, NumPyro's own loop: posterior means agree within Monte-Carlo error."""
     data = _data(model, 1)
