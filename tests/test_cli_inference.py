@@ -347,13 +347,15 @@ def test_bad_output_suffix(mock_dir, tmp_path):
 
 @pytest.mark.slow
 def test_epoch_level_mock_writes_a_fittable_catalogue(tmp_path):
-    """``mock --level epochs`` within 25 pc: the detections carry posterior samples in the
-    catalogue's format, the epochs are written for refitting, the truth says how many were
-    fitted and detected; ``fit`` reads the mock and reports the sample diagnostics."""
+    """``mock --level epochs`` within 25 pc with the injection–recovery model (its table's
+    threshold): the detections carry posterior samples in the catalogue's format, the epochs
+    are written for refitting, the truth says how many were fitted and detected; ``fit`` with
+    the same model reads the mock and reports the sample diagnostics."""
     d = tmp_path / "em"
-    rc, out, err = run_cli(["mock", "--level", "epochs", "--set", "mock.r_max_pc=25",
-                            "--set", "gaia.mission=dr4", "--threshold", "61", "--samples", "200",
-                            "--seed", "2", "--write-epochs", "--out", d, "--json"])
+    ir = Path(__file__).resolve().parents[1] / "models" / "inference" / "injection-recovery.toml"
+    rc, out, err = run_cli(["mock", "--level", "epochs", "--model", ir, "--set",
+                            "mock.r_max_pc=25", "--samples", "200", "--seed", "2",
+                            "--write-epochs", "--out", d, "--json"])
     assert rc == 0, err
     summary = json.loads(out)
     assert summary["n_detected"] >= 1 and summary["n_fitted_hosts"] >= summary["n_detected"] - \
@@ -365,8 +367,7 @@ def test_epoch_level_mock_writes_a_fittable_catalogue(tmp_path):
     truth = json.loads((d / "truth.json").read_text())
     assert truth["level"] == "epochs" and truth["hyperparameters"]["eta"] == 0.1
     rc, out, err = run_cli(["fit", d / "detections.ecsv", "--survey", d / "survey.ecsv",
-                            "--set", "gaia.mission=dr4", "--out", tmp_path / "f.nc",
-                            *FIT_SHORT])
+                            "--out", tmp_path / "f.nc", *FIT_SHORT, "--model", ir])
     assert rc == 0, err
     diag = json.loads(out)["sample_diagnostics"]
     assert len(diag["n_eff"]) == len(t) and diag["n_eff_min"] > 0

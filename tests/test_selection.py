@@ -24,7 +24,6 @@ from gaiacbp.yields.selection import (
     BIN_WIDTH,
     Survey,
     detection_sum,
-    is_detected,
     mass_grid,
     survey_expected_yield,
     survey_mass_limits,
@@ -273,17 +272,7 @@ def test_survey_expected_yield_matches_plain(survey, n_exp):
     assert int(np.sum(np.asarray(acc))) == int(np.sum(6.0 * np.asarray(survey.p_bin) <= DURATION))
 
 
-# --- step criterion and the grid --------------------------------------------------------------
-
-def test_is_detected_step():
-    m_lim = jnp.asarray([1.0, 1.0, 1.0, 1.0, 2.0])
-    m_p = jnp.asarray([0.999, 1.0, 1.001, 5.0, 1.0])
-    acc = jnp.asarray([True, True, True, False, True])
-    np.testing.assert_array_equal(np.asarray(is_detected(m_p, m_lim, acc)),
-                                  [False, True, True, False, False])
-    # broadcasting: one planet mass against several limits
-    assert np.asarray(is_detected(1.5, jnp.asarray([1.0, 2.0]), True)).tolist() == [True, False]
-
+# --- the grid --------------------------------------------------------------
 
 def test_mass_grid_edges_and_breaks():
     breaks = (0.9265, 5.0, 100.0, 0.1)  # the last two lie outside (M_min, M_cap): ignored

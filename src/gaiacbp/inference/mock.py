@@ -9,12 +9,13 @@ Given true hyperparameters Λ and a PRNG key:
    per binary (the process the likelihood assumes), with masses from the mass function,
    P_p = k P_bin and orbit normals Fisher-distributed about the binary's (isotropic with
    probability f_iso). By Poisson thinning, binary j has Poisson(λ_j = η S(M_lim,j)) *detected*
-   planets, with masses from the mass function above M_lim,j — the step criterion
-   :func:`gaiacbp.selection.is_detected`, the same as in the forecast and the likelihood — and
-   Poisson(η (1 − S)) undetected ones, which are only counted. The detected ones are drawn as
-   their total n ~ Poisson(Σ_j λ_j) and n hosts drawn independently with probabilities
-   λ_j / Σ λ (inverse CDF): the same joint law as independent Poisson counts per binary, at
-   O(n log N) instead of N Poisson draws;
+   planets, with masses from the mass function above M_lim,j — the step criterion, the same
+   levels (:func:`gaiacbp.yields.selection.detection_levels`) as in the forecast and the
+   likelihood; with an injection–recovery P_det, λ_j = η Σ_b ΔP_b S(M_lim,b,j) and each planet's
+   level is drawn before its mass — and Poisson(η − λ_j) undetected ones, which are only
+   counted. The detected ones are drawn as their total n ~ Poisson(Σ_j λ_j) and n hosts drawn
+   independently with probabilities λ_j / Σ λ (inverse CDF): the same joint law as
+   independent Poisson counts per binary, at O(n log N) instead of N Poisson draws;
 3. measurements of each detected planet at its S/N = a_1,p √N_m / σ_m (:func:`measure`):
    mass error σ_M(M) = sqrt(σ_a² + (f M)²) with the astrometric part σ_a = √2 M/(S/N) (constant
    in M, as S/N ∝ M) and f = (2/3) σ_Mbin/M_bin (M_p ∝ M_bin^{2/3} at fixed a_1,p); the table

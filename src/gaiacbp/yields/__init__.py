@@ -26,7 +26,6 @@ from .selection import (
     detection_probability,
     detection_sum,
     expected_yield,
-    is_detected,
     mass_grid,
     mass_limits,
     pad_rows,
@@ -34,15 +33,13 @@ from .selection import (
     step_detection,
     survey_expected_yield,
     survey_mass_limits,
-    survey_mass_limits_padded,
 )
 
 __all__ = [
     "CompressedSurvey", "DetectionModel", "Forecast", "Levels", "ShellPlan", "Survey",
     "calibrate_mass_function", "compress", "compress_levels", "compress_levels_padded",
     "detection_levels", "detection_model", "detection_probability", "detection_sum",
-    "expected_yield", "forecast_edges", "is_detected", "mass_grid", "mass_limits", "pad_rows",
+    "expected_yield", "forecast_edges", "mass_grid", "mass_limits", "pad_rows",
     "padded_size", "plan_shells", "read_pdet_table", "read_reference_table", "run_forecast",
-    "step_detection", "survey_expected_yield", "survey_mass_limits", "survey_mass_limits_padded",
-    "survey_sigma_m",
+    "step_detection", "survey_expected_yield", "survey_mass_limits", "survey_sigma_m",
 ]

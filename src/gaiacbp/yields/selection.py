@@ -130,22 +130,6 @@ def pad_rows(x, n_pad: int, value=0.0) -> np.ndarray:
 
 
 @jax.jit
-def _limits_jit(survey: Survey, period_ratio, snr_threshold, duration_day):
-    return survey_mass_limits(survey, period_ratio=period_ratio, snr_threshold=snr_threshold,
-                              duration_day=duration_day)
-
-
-def survey_mass_limits_padded(survey: Survey, *, period_ratio, snr_threshold, duration_day):
-    """:func:`survey_mass_limits` on a padded, jitted path (one compile per size class);
-    returns host arrays of the survey's length."""
-    n = survey.m_bin.shape[0]
-    n_pad = padded_size(n)
-    padded = Survey(*(jnp.asarray(pad_rows(x, n_pad, 1.0)) for x in survey[:5]))
-    m_lim, acc = _limits_jit(padded, period_ratio, snr_threshold, duration_day)
-    return np.asarray(m_lim)[:n], np.asarray(acc)[:n]
-
-
-@jax.jit
 def _levels_jit(survey: Survey, period_ratio, detection):
     return detection_levels(survey.m_bin, survey.p_bin, survey.distance, survey.sigma_m,
                             survey.n_meas, period_ratio=period_ratio, detection=detection)
@@ -184,11 +168,6 @@ def smooth_detection_curve(levels: "Levels"):
     step = np.diff(u, axis=1)
     mid = np.concatenate([u[:, :-1] + 0.5 * step, u[:, -1:] + 0.5 * step[:, -1:]], axis=1)
     return mid, np.cumsum(np.asarray(levels.weight, float), axis=0).T
-
-
-def is_detected(m_planet_mj, m_lim_mj, accessible):
-    """The step criterion for a drawn planet: covered period and mass above the limit."""
-    return accessible & (as_float(m_planet_mj) >= as_float(m_lim_mj))
 
 
 class DetectionModel(NamedTuple):
@@ -339,7 +318,6 @@ __all__ = [
     "detection_probability",
     "detection_sum",
     "expected_yield",
-    "is_detected",
     "level_increments",
     "mass_grid",
     "mass_limits",
@@ -350,5 +328,4 @@ __all__ = [
     "survey_expected_yield",
     "survey_mass_limits",
     "survey_levels_padded",
-    "survey_mass_limits_padded",
 ]
