@@ -54,6 +54,7 @@ from .model import CircumbinarySystem
 from .scanning import DR4_LOSS_FRACTION, WINDOWS, split_transits, transits
 from .simulate import simulate_along_scan
 
+PERIOD_TOLERANCE = 1.25  # the inner orbit within this factor of the known P_bin
 FIT_CHUNK = 128  # systems per compiled cascade call (batches of ~10³ fill the chunks well)
 
 
@@ -158,7 +159,7 @@ def injection_batch(index: int, seed: int, *, settings: InjectionSettings, n_sys
                                      "distance", "gmag")}, **stats}
 
 
-def recovered(stats: dict, threshold: float, *, period_tolerance: float = 1.25,
+def recovered(stats: dict, threshold: float, *, period_tolerance: float = PERIOD_TOLERANCE,
               p_bin_min: float = FitConfig().p_min_day) -> np.ndarray:
     """Whether each system passes the detection rule (module docstring), from the statistics
     of :func:`injection_batch` (arrays or lists: ``dchi2_second``, ``p_inner``, ``p_bin``) and a
@@ -173,6 +174,7 @@ def recovered(stats: dict, threshold: float, *, period_tolerance: float = 1.25,
 
 __all__ = [
     "FIT_CHUNK",
+    "PERIOD_TOLERANCE",
     "InjectionSettings",
     "draw_injections",
     "injection_batch",

@@ -67,8 +67,6 @@ from gaiacbp.yields.selection import detection_levels
 from .likelihood import fiducial_params, fixed_population, mass_function
 from .mock import draw_survey, survey_table, truth_model
 
-PERIOD_TOLERANCE = 1.25  # the inner orbit within this factor of the known P_bin
-
 
 def _planets(key, arrays: dict, params: dict, model: ModelConfig) -> dict:
     """Which binaries host a planet, and its true mass, period and orbit normal."""
@@ -154,7 +152,7 @@ def draw_epoch_mock(model: ModelConfig, key, *, threshold: float, null_fraction:
                           progress=progress)
         stats["dchi2_second"][ok] = res.delta_chi2_second
         stats["p_inner"][ok] = res.two.period_day[:, 0]
-    found = recovered(stats, threshold, period_tolerance=PERIOD_TOLERANCE)
+    found = recovered(stats, threshold)
     det_rows = np.flatnonzero(found)  # indices into rows
     survey = survey_table(arrays)
     ids = np.asarray(survey["id"])
@@ -206,4 +204,4 @@ def draw_epoch_mock(model: ModelConfig, key, *, threshold: float, null_fraction:
     return out
 
 
-__all__ = ["PERIOD_TOLERANCE", "draw_epoch_mock"]
+__all__ = ["draw_epoch_mock"]

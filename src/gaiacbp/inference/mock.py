@@ -75,9 +75,10 @@ from gaiacbp.yields.selection import (
     SURVEY_PAD,
     Levels,
     Survey,
-    compress_levels,
+    compress_levels_padded,
     expected_yield,
     mass_grid,
+    pad_levels,
     pad_rows,
     padded_size,
     survey_levels_padded,
@@ -403,8 +404,8 @@ def padded_survey(survey: Survey, arrays: dict, model: ModelConfig,
         levels = survey_levels(survey, model)
     n = levels.m_lim.shape[1]
     n_sv = _pad(n, SURVEY_PAD)
-    sv = {"level_m_lim": jnp.asarray(pad_rows(levels.m_lim.T, n_sv, 1.0).T),
-          "level_weight": jnp.asarray(pad_rows(levels.weight.T, n_sv, 0.0).T)}
+    padded = pad_levels(levels, n_sv)
+    sv = {"level_m_lim": padded.m_lim, "level_weight": padded.weight}
     cols = {"valid": (np.ones(n, bool), False),
             "inc_bin": (arrays["inc_bin"], 0.0), "node_bin": (arrays["node_bin"], 0.0),
             "m_bin": (survey.m_bin, 1.0), "distance": (survey.distance, 1.0),
@@ -443,10 +444,6 @@ UNITS = {"mass": u.M_jup, "mass_err": u.M_jup, "period": u.day, "period_err": u.
          "inc_planet_err": u.deg, "node_planet": u.deg, "mass_samples": u.M_jup,
          "phi_samples": u.deg, "period_samples": u.day}
 
-
-@jax.jit
-def _n_expected(levels, edges, eta, mf):
-    return expected_yield(compress_levels(levels, edges), eta, mf)[0]
 
 
 def survey_table(arrays: dict) -> QTable:
@@ -505,15 +502,13 @@ def draw_mock(model: ModelConfig, key, truth: dict | None = None) -> dict:
 
     mf = mass_function(truth, fixed_population(model))
     edges = mass_grid(p.mass_min_mj, p.mass_cap_mj, breaks_mj=(p.mass_turn_mj,))
-    n_sv = _pad(n_bin, SURVEY_PAD)
     if p.has_period_law:  # the likelihood's compressed N_exp
         ps = compress_period_survey(period_geometry_padded(survey, model), model)
         n_expected = float(period_expected_yield(ps, truth["eta"], mf,
                                                  truth["period_ratio_slope"]))
     else:
-        n_expected = float(_n_expected(Levels(pad_rows(levels.m_lim.T, n_sv, 1.0).T,
-                                              pad_rows(levels.weight.T, n_sv, 0.0).T),
-                                       edges, truth["eta"], mf))
+        n_expected = float(expected_yield(compress_levels_padded(levels, edges), truth["eta"],
+                                          mf)[0])
     truth_out = {
         "hyperparameters": {k: float(v) for k, v in truth.items()},
         **truth_model(model),

@@ -37,7 +37,12 @@ from astropy.table import Table
 
 from gaiacbp.astrometry.detection import SURVEY_FAP
 from gaiacbp.astrometry.fitting import false_alarm_threshold
-from gaiacbp.astrometry.injection import InjectionSettings, injection_batch, recovered
+from gaiacbp.astrometry.injection import (
+    PERIOD_TOLERANCE,
+    InjectionSettings,
+    injection_batch,
+    recovered,
+)
 from gaiacbp.campaign import run_campaign
 from gaiacbp.config import ModelConfig
 from gaiacbp.io import InputError
@@ -46,7 +51,6 @@ from .pdet import TABLE_KIND
 
 N_X_BINS: int = 10  # bins in ln(P_p/T)
 N_SNR_LEVELS: int = 48  # S/N levels of the step function
-PERIOD_TOLERANCE: float = 1.25  # the inner orbit within this factor of the known P_bin
 
 
 def injection_settings(model: ModelConfig, *, snr_range=(3.0, 100.0),
@@ -179,7 +183,6 @@ def build_pdet_table(model: ModelConfig, injections: int, out_campaign: str | Pa
 __all__ = [
     "N_SNR_LEVELS",
     "N_X_BINS",
-    "PERIOD_TOLERANCE",
     "build_pdet_table",
     "fit_logistic",
     "injection_settings",

@@ -149,14 +149,17 @@ def _compress_levels_jit(levels, edges):
     return compress_levels(levels, edges)
 
 
+def pad_levels(levels: "Levels", n_pad: int) -> "Levels":
+    """``levels`` padded along the survey axis to ``n_pad`` binaries (M_lim 1, weight 0)."""
+    return Levels(jnp.asarray(pad_rows(np.asarray(levels.m_lim).T, n_pad, 1.0).T),
+                  jnp.asarray(pad_rows(np.asarray(levels.weight).T, n_pad, 0.0).T))
+
+
 def compress_levels_padded(levels: "Levels", edges) -> CompressedSurvey:
     """:func:`compress_levels` (one segment) on a padded, jitted path; padding rows have
     weight 0."""
-    n_pad = padded_size(levels.m_lim.shape[1])
-    return _compress_levels_jit(Levels(jnp.asarray(pad_rows(np.asarray(levels.m_lim).T, n_pad,
-                                                            1.0).T),
-                                       jnp.asarray(pad_rows(np.asarray(levels.weight).T, n_pad,
-                                                            0.0).T)), jnp.asarray(edges))
+    return _compress_levels_jit(pad_levels(levels, padded_size(levels.m_lim.shape[1])),
+                                jnp.asarray(edges))
 
 
 def smooth_detection_curve(levels: "Levels"):
@@ -321,6 +324,7 @@ __all__ = [
     "level_increments",
     "mass_grid",
     "mass_limits",
+    "pad_levels",
     "pad_rows",
     "padded_size",
     "smooth_detection_curve",
