@@ -244,8 +244,10 @@ def test_detection_table_format_and_node_mixture():
 # ----------------------------------------------------------------------------- sampling
 
 
-def _single_star_batch(n, seed, snr_range=(20.0, 100.0)):
-    """``n`` single stars with a planet (each its own epochs), simulated at S/N in range."""
+def _single_star_batch(n, seed, snr_range=(20.0, 100.0), p_range=(100.0, 1500.0),
+                       e_range=(0.1, 0.5)):
+    """``n`` single stars with a planet (each its own epochs), simulated at S/N in range,
+    periods log-uniform and eccentricities uniform in their ranges."""
     rng = np.random.default_rng(seed)
     keys = jax.random.split(jax.random.key(seed), n)
     n_pairs = 40
@@ -254,8 +256,8 @@ def _single_star_batch(n, seed, snr_range=(20.0, 100.0)):
         snr = float(np.exp(rng.uniform(*np.log(snr_range))))
         system = CircumbinarySystem(
             m1=float(rng.uniform(0.7, 1.2)), m_planet_mj=float(np.exp(rng.uniform(0, 2.5))),
-            p_planet=float(np.exp(rng.uniform(np.log(100), np.log(1500)))),
-            e_planet=float(rng.uniform(0.1, 0.5)), distance=float(rng.uniform(20, 100)),
+            p_planet=float(np.exp(rng.uniform(*np.log(p_range)))),
+            e_planet=float(rng.uniform(*e_range)), distance=float(rng.uniform(20, 100)),
             inc_planet=float(np.arccos(rng.uniform(-1, 1))), pmra=5.0, pmdec=-3.0, beta=0.0)
         data, sys_c = simulate(keys[i], system, synthetic_epochs(rng, n_pairs), snr)
         for k, v in zip(("t", "psi", "f", "w", "sigma"), data[:5], strict=True):
@@ -311,6 +313,48 @@ def test_laplace_coverage_single_stars():
     # the rule ignores the fitted period, eccentricity and phase)
     frac = np.take_along_axis(lap.mass_mj, idx, 1).std(1) / truth["mass"] * snr / np.sqrt(2)
     assert 1.0 < np.median(frac) < 3.0, np.median(frac)
+
+
+def test_conditional_laplace_at_a_fixed_period_removes_the_partial_orbit_bias():
+    """48 single stars with planets on orbits longer than the data (P = 1.2–3 × the ~2000-d
+    span, e < 0.2, S/N 30–100, 40 transit pairs). The marginal Laplace masses (period free
+    under the fitting prior, fitted at the truth) are low: median ln(M̂/M) = −0.35, z = −0.94.
+    Conditional on the true period (``planet_period_day``, the fixed-k likelihood's term), with
+    the fit started 30 % off in period, the draws hold the period there and the masses are
+    unbiased: median ln(M̂/M) = 0.004 (asserted within ±0.1), z = 0.04 (within ±0.4). The
+    mode is found afresh at the fixed period (circular start, x' by least squares, Newton):
+    kept at the fitted period's linear parameters instead, Newton stalled far from it on
+    epoch-mock detections (masses off by 10–100×). Their 90 % intervals still cover only 37
+    of 48 (0.77; the marginal's 37, 25 at e = 0): the Gaussian in (h, k) of a partial arc is
+    too narrow, a known shortfall; the coverage is asserted ≥ 32 so that it does not get worse."""
+    n = 48
+    data, systems, _ = _single_star_batch(n, seed=12, snr_range=(30.0, 100.0),
+                                          p_range=(2400.0, 6000.0), e_range=(0.0, 0.2))
+    res, _ = truth_result(systems, is_binary=False)
+    p_true, truth = np.asarray(systems.p_planet), np.asarray(systems.m_planet_mj)
+    m_bin = np.asarray(systems.m1)
+
+    def summary(lap):
+        idx = post.resample_indices(jax.random.key(2), lap.log_weight, 2000)
+        m = np.take_along_axis(lap.mass_mj, idx, 1)
+        lo, med, hi = np.percentile(m, [5, 50, 95], axis=1)
+        return (np.sum((lo <= truth) & (truth <= hi)), np.median(np.log(med / truth)),
+                np.median((med - truth) / m.std(1)))
+
+    marginal = post.laplace_posterior(data, res, is_binary=False, m_bin=m_bin,
+                                      key=jax.random.key(1), n_samples=2000, chunk_size=n,
+                                      span_day=2005.0)
+    assert summary(marginal)[1] < -0.2
+    off = res.one._replace(period_day=res.one.period_day * 0.7)
+    lap = post.laplace_posterior(data, res._replace(one=off, two=off), is_binary=False,
+                                 m_bin=m_bin, key=jax.random.key(1), n_samples=2000,
+                                 chunk_size=n, span_day=2005.0, planet_period_day=p_true)
+    keep = np.isfinite(lap.log_weight)
+    assert np.allclose(lap.period_day[..., 1][keep],
+                       np.broadcast_to(p_true[:, None], keep.shape)[keep])
+    covered, log_ratio, z = summary(lap)
+    assert abs(log_ratio) < 0.1 and abs(z) < 0.4, (log_ratio, z)
+    assert covered >= 32, covered
 
 
 @pytest.mark.slow

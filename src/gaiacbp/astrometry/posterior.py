@@ -54,6 +54,15 @@ periods, S/N ≲ 35, or when ``laplace_chi2_ratio`` is ≳ 1.5; ``tests/test_epo
 compares the two on a high-S/N system and ``benchmarks/coverage_epochs.py`` measures the
 coverage of both.
 
+**Conditional on the period.** ``laplace_posterior(..., planet_period_day=P)`` holds the
+planet's period at P and approximates the posterior of everything else: the mode found afresh
+there (circular start, x' by least squares, :data:`N_NEWTON_CONDITIONAL` Newton steps over the
+free coordinates) and the Gaussian of the free block. A population model that fixes the period
+(P_p = k P_bin) needs exactly this term. For orbits longer than the data the marginal differs
+from it: mass and period trade along the arc, and the marginal masses came out low by a median
+35 % (``tests/test_epoch_posterior.py``); the conditional ones are unbiased, but their 90 %
+intervals cover at ~0.77 there (the (h, k) of a partial arc are not Gaussian).
+
 Interim prior of the sample format
 ----------------------------------
 The inference reads per-detection samples of (M_p, Φ) drawn under an *interim prior uniform in
@@ -103,6 +112,8 @@ from .model import astrometric_columns, campbell_from_thiele_innes, planet_mass_
 _TWO_PI = 2.0 * np.pi
 _LOG_2PI = float(np.log(2.0 * np.pi))
 N_NEWTON = 12  # damped Newton steps from the cascade's fit to the posterior mode
+# ... and to a mode at a fixed planet period, from a circular start far from the fitted orbit
+N_NEWTON_CONDITIONAL = 40
 
 
 class EpochData(NamedTuple):
@@ -357,6 +368,23 @@ def _start_theta(period, ecc, t_peri, linear):
     return jnp.concatenate([nl, *parts])
 
 
+@partial(jax.jit, static_argnames="n_orb")
+def _conditional_start(theta0, data, log_p, *, n_orb: int):
+    """Starts for a mode at a fixed planet period (:func:`laplace_posterior`): the planet's
+    ln P set to ``log_p`` and its orbit circular, the other orbits as fitted, and the linear
+    parameters x' solved by weighted least squares for these (the model is linear in x')."""
+
+    def one(theta, d, lp):
+        i_p = 3 * (n_orb - 1)
+        theta = theta.at[i_p].set(lp).at[i_p + 1].set(0.0).at[i_p + 2].set(0.0)
+        logp, h, k, x_rot = _split(theta, n_orb)
+        design = jax.jacfwd(lambda x: _predict(d, logp, h, k, x))(x_rot) * d["sw"][:, None]
+        x = jnp.linalg.lstsq(design, d["w"] * d["sw"])[0]
+        return jnp.concatenate([theta[: 3 * n_orb], x])
+
+    return jax.vmap(one)(theta0, data, log_p)
+
+
 def _equilibrated_eigh(h):
     """Eigen-decomposition of the symmetric H after scaling to unit diagonal: (s, w, u) with
     H = diag(1/s) u diag(w) uᵀ diag(1/s)."""
@@ -375,20 +403,23 @@ def _inverse_sqrt(h, floor=1e-10):
     return s[:, None] * (u / jnp.sqrt(w)[None, :]), ok
 
 
-def _find_mode(theta0, data, bounds, n_orb, n_iter=N_NEWTON):
+def _find_mode(theta0, data, bounds, n_orb, n_iter=N_NEWTON, free=None):
     """Damped Newton (Levenberg) on ln p(θ) from ``theta0``: (θ̂, ln p(θ̂), −∇²ln p(θ̂)).
 
     ``n_iter`` steps and one more pass that only evaluates the Hessian at the final point (one
-    traced Hessian, which is what the compile time goes into)."""
+    traced Hessian, which is what the compile time goes into). ``free`` (dim,) of 1/0: the
+    coordinates at 0 stay at their start (a conditional mode); the returned Hessian is then
+    the free block, with unit rows and columns for the fixed coordinates."""
     fn = partial(log_posterior, data=data, bounds=bounds, n_orb=n_orb)
     grad, hess = jax.grad(fn), jax.hessian(fn)
+    free = jnp.ones_like(theta0) if free is None else free
 
     def step(i, carry):
         theta, lp, lam, _ = carry
-        h = -hess(theta)
+        h = -hess(theta) * free[:, None] * free[None, :] + jnp.diag(1.0 - free)
         s, w, u = _equilibrated_eigh(h)
         w = jnp.maximum(w, 1e-10) + lam
-        cand = theta + s * (u @ ((u.T @ (s * grad(theta))) / w))
+        cand = theta + s * (u @ ((u.T @ (s * grad(theta) * free)) / w))
         lp_new = fn(cand)
         ok = jnp.isfinite(lp_new) & (lp_new > lp) & (i < n_iter)
         return (jnp.where(ok, cand, theta), jnp.where(ok, lp_new, lp),
@@ -442,13 +473,14 @@ def _m_bin_draws(key, m_bin, m_bin_err, n):
     return jnp.maximum(m_bin + m_bin_err * jax.random.normal(key, (n,)), 0.01 * m_bin)
 
 
-def _one_laplace(key, data, theta0, bounds, m_bin, m_bin_err, n_orb, n_samples, importance):
+def _one_laplace(key, data, theta0, bounds, m_bin, m_bin_err, free, n_orb, n_samples,
+                 importance, n_iter):
     fn = partial(log_posterior, data=data, bounds=bounds, n_orb=n_orb)
     key, k_m = jax.random.split(key)
-    theta, lp, h = _find_mode(theta0, data, bounds, n_orb)
+    theta, lp, h = _find_mode(theta0, data, bounds, n_orb, n_iter=n_iter, free=free)
     chol, ok = _inverse_sqrt(h)
-    z = jax.random.normal(key, (n_samples, theta.shape[0]))
-    thetas = theta + z @ chol.T
+    z = jax.random.normal(key, (n_samples, theta.shape[0])) * free
+    thetas = theta + (z @ chol.T) * free
     lps = jax.vmap(fn)(thetas)
     inside = jnp.isfinite(lps)
     # exact over Laplace, ln p(θ) − ln N(θ | θ̂, H⁻¹) up to a constant; draws outside the
@@ -461,18 +493,19 @@ def _one_laplace(key, data, theta0, bounds, m_bin, m_bin_err, n_orb, n_samples, 
     der["log_laplace_ratio"] = log_ratio
     # −2 Δln p of the draws is χ²_d-distributed for a Gaussian posterior: their median over
     # the χ²_d median (Wilson–Hilferty) is ≈ 1 when the Laplace approximation holds
-    dim = theta.shape[0]
+    dim = jnp.sum(free)
     chi2_med = dim * (1.0 - 2.0 / (9.0 * dim)) ** 3
     chi2_ratio = jnp.nanmedian(jnp.where(inside, 2.0 * (lp - lps), jnp.inf)) / chi2_med
     return der, _ess_fraction(log_ratio), ok, chi2_ratio
 
 
-@partial(jax.jit, static_argnames=("n_orb", "n_samples", "importance"))
-def _laplace_batch(key, data, theta0, bounds, m_bin, m_bin_err, *, n_orb, n_samples,
-                   importance):
+@partial(jax.jit, static_argnames=("n_orb", "n_samples", "importance", "n_iter"))
+def _laplace_batch(key, data, theta0, bounds, m_bin, m_bin_err, free, *, n_orb, n_samples,
+                   importance, n_iter=N_NEWTON):
     keys = jax.random.split(key, theta0.shape[0])
-    fn = partial(_one_laplace, n_orb=n_orb, n_samples=n_samples, importance=importance)
-    return jax.vmap(fn)(keys, data, theta0, bounds, m_bin, m_bin_err)
+    fn = partial(_one_laplace, n_orb=n_orb, n_samples=n_samples, importance=importance,
+                 n_iter=n_iter)
+    return jax.vmap(fn)(keys, data, theta0, bounds, m_bin, m_bin_err, free)
 
 
 # ----------------------------------------------------------------------------- public: set-up
@@ -562,7 +595,7 @@ def _finish(out, single, isb, mb, method, diag) -> PosteriorSamples:
 def laplace_posterior(data: EpochData, result: CascadeResult, *, is_binary, m_bin, key,
                       m_bin_err=0.0, n_samples: int = 4000, importance: bool = False,
                       config: FitConfig | None = None, span_day=None,
-                      chunk_size: int = 32) -> PosteriorSamples:
+                      planet_period_day=None, chunk_size: int = 32) -> PosteriorSamples:
     """Laplace-approximation draws for every system (vmapped, ``chunk_size`` at a time).
 
     ``data`` (:class:`EpochData`, one system or a padded batch), ``result`` the cascade's fit of
@@ -572,12 +605,18 @@ def laplace_posterior(data: EpochData, result: CascadeResult, *, is_binary, m_bi
     mass samples stay under the interim prior), ``key`` a PRNG key. ``importance``: add the
     exact-over-Laplace log ratio to ``log_weight`` (a corrected, importance-sampled Laplace).
     ``span_day``: the span that set the cascade's longest trial period (default, as the
-    cascade's: the longest span among the systems). Returns :class:`PosteriorSamples` (no
-    leading axis for one system).
+    cascade's: the longest span among the systems). ``planet_period_day`` (scalar or (n,)):
+    the posterior *conditional* on the planet's period at this value (the mode and the
+    Gaussian over the other coordinates, the period held there and clipped into the fitting
+    prior's range) — what a population model that fixes the period, e.g. P_p = k P_bin, needs
+    of a detection (:mod:`gaiacbp.inference.epoch_mock`); the period samples are then that
+    value. Returns :class:`PosteriorSamples` (no leading axis for one system).
     """
     data, single, isb, mb, starts, bounds = _setup(data, result, is_binary, m_bin, m_bin_err,
                                                    config, span_day)
     n = data.t.shape[0]
+    p_fix = (None if planet_period_day is None
+             else np.broadcast_to(np.asarray(planet_period_day, float), (n,)))
     out = _empty(n, n_samples)
     diag = {"laplace_ess": np.full(n, np.nan), "laplace_chi2_ratio": np.full(n, np.nan),
             "hessian_ok": np.zeros(n, bool),
@@ -591,10 +630,20 @@ def laplace_posterior(data: EpochData, result: CascadeResult, *, is_binary, m_bi
             pad = np.concatenate([rows, np.full(chunk_size - len(rows), rows[-1])]) \
                 if len(idx) > chunk_size else rows  # one compile per chunk size
             d, theta0, b = _group(data, starts, bounds, pad, n_orb)
+            free = jnp.ones_like(theta0)
+            if p_fix is not None:  # the planet's ln P: the last orbit's first coordinate
+                i_p = 3 * (n_orb - 1)
+                eps = 1e-9 * (b.log_p_hi[:, -1] - b.log_p_lo[:, -1])
+                log_p = jnp.clip(jnp.log(p_fix[pad]), b.log_p_lo[:, -1] + eps,
+                                 b.log_p_hi[:, -1] - eps)
+                theta0 = _conditional_start(theta0, d, log_p, n_orb=n_orb)
+                free = free.at[:, i_p].set(0.0)
             der, l_ess, ok, chi2_ratio = _laplace_batch(keys[pad[0]], d, theta0, b,
                                             jnp.asarray(mb[pad, 0]), jnp.asarray(mb[pad, 1]),
-                                            n_orb=n_orb, n_samples=n_samples,
-                                            importance=importance)
+                                            free, n_orb=n_orb, n_samples=n_samples,
+                                            importance=importance,
+                                            n_iter=N_NEWTON if p_fix is None
+                                            else N_NEWTON_CONDITIONAL)
             m = len(rows)
             for k, v in der.items():
                 out[k][rows] = np.asarray(v)[:m]

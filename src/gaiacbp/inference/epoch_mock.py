@@ -19,9 +19,19 @@ isotropic for the isotropic fraction; circular). Then, transit by transit:
   see it;
 * each detection gets posterior samples from the Laplace approximation of its two-orbit fit
   (:func:`gaiacbp.astrometry.posterior.laplace_posterior`, the host's mass with the mock's
-  fractional error ``mock.binary_mass_frac_err``), resampled to the catalogue's sample format
-  (:func:`gaiacbp.astrometry.posterior.detection_table`: mass, Φ (either node candidate) and
-  period samples under the interim prior).
+  fractional error ``mock.binary_mass_frac_err``) **conditional on the planet's period at
+  k × the fitted binary period**, as the population model has it, resampled to the
+  catalogue's sample format (:func:`gaiacbp.astrometry.posterior.detection_table`: mass, Φ
+  (either node candidate) and period samples under the interim prior; the period samples are
+  then that one value; :data:`LAPLACE_OVERSAMPLING` Laplace draws per sample).
+
+Why conditional: the per-detection term of the fixed-k likelihood is p(data | M, Φ, P = k P_bin).
+The marginal posterior over P under the fitting prior (uniform in ln P up to 3 T) answers a
+different population model, and the two differ where the data do not fix the period: orbits
+longer than the span, fitted from part of an arc, where mass and period trade along it. On 40
+such detections of a 100-pc mock (P_p = 1–4 T) the marginal Laplace masses were low by a
+median of 11 % and covered their 90 % intervals at 0.65; the conditional ones are low by 0.5 %
+and cover at 0.90 (50 %: 0.65).
 
 A detection whose mass samples all lie outside the population's support (above M_cap: a brown
 dwarf or a star as far as the fit can tell, mostly long-period orbits fitted from part of an
@@ -66,6 +76,13 @@ from gaiacbp.yields.selection import detection_levels
 
 from .likelihood import fiducial_params, fixed_population, mass_function
 from .mock import draw_survey, survey_table, truth_model
+
+# Laplace draws per catalogue sample: the catalogue's equal-weight samples are resampled from
+# draws weighted by the interim prior, so that most of them are distinct
+LAPLACE_OVERSAMPLING = 4
+# systems x draws per vmapped Laplace chunk: each draw's model is evaluated over every transit
+# at once (~1.2 GB per intermediate at 32 x 16000 draws x 300 transits)
+LAPLACE_BATCH = 2**17
 
 
 def _planets(key, arrays: dict, params: dict, model: ModelConfig) -> dict:
@@ -165,9 +182,12 @@ def draw_epoch_mock(model: ModelConfig, key, *, threshold: float, null_fraction:
                          np.broadcast_to(sigma[det_rows, None], t[det_rows].shape),
                          mask[det_rows])
         m_bin = np.asarray(arrays["m1"] + arrays["m2"])[rows[det_rows]]
+        n_draws = LAPLACE_OVERSAMPLING * n_samples
+        p_fix = model.planets.period_ratio * np.asarray(res_d.two.period_day)[:, 0]
         post = laplace_posterior(data, res_d, is_binary=True, m_bin=m_bin,
                                  m_bin_err=mk.binary_mass_frac_err * m_bin, key=k_post,
-                                 span_day=span)
+                                 span_day=span, planet_period_day=p_fix,
+                                 n_samples=n_draws, chunk_size=max(1, LAPLACE_BATCH // n_draws))
         detections = detection_table(post, ids[rows[det_rows]], key=k_tab, n_samples=n_samples)
         inside = _within_support(detections, arrays, rows[det_rows], model)
         rejected = [str(h) for h in np.asarray(detections["host_id"])[~inside]]

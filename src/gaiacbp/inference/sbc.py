@@ -29,6 +29,8 @@ from .predictive import sample_prior
 from .sampler import NutsSampler
 
 LEVELS = (0.5, 0.9)
+# detections are padded to the first class that holds them (beyond the last, to its multiples)
+PAD_CLASSES = (128, 512, 1024)
 
 
 def run_replicate(key, model: ModelConfig, sampler: NutsSampler, *, n_rank=100):
@@ -42,8 +44,8 @@ def run_replicate(key, model: ModelConfig, sampler: NutsSampler, *, n_rank=100):
     mock = draw_mock(model, k_mock, truth=truth)
     s_cols = survey_columns(mock["survey"], model)
     d_cols, host = detection_columns(mock["detections"], s_cols["id"])
-    # two padding classes keep the number of sampler compilations small
-    pad = 128 if len(host) <= 128 else 1024
+    # three padding classes keep the number of sampler compilations small
+    pad = next(c for c in PAD_CLASSES if len(host) <= c or c == PAD_CLASSES[-1])
     data = prepare_data(survey_arrays(s_cols), host, d_cols, model, pad_to=pad)
     run = sampler.run(k_fit, data, progress=False)
     post = run.samples
