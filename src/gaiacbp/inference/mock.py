@@ -445,7 +445,6 @@ UNITS = {"mass": u.M_jup, "mass_err": u.M_jup, "period": u.day, "period_err": u.
          "phi_samples": u.deg, "period_samples": u.day}
 
 
-
 def survey_table(arrays: dict) -> QTable:
     """The survey table of a mock (ids ``B000000`` …, units) from :func:`draw_survey` arrays."""
     st = QTable()
