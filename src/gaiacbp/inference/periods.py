@@ -120,21 +120,14 @@ def _log_f(u, m_obs, err_abs, err_frac, mf: MassFunction):
                                            jnp.hypot(err_abs[..., None], err_frac[..., None] * m))
 
 
-def _chebyshev_t(x, n: int):
-    """T_0(x) .. T_{n−1}(x), [..., n], in blocks of 8 (few, fused operations): T_0..T_8 by the
-    three-term recurrence, then T_{m+8} = 2 T_8 T_m − T_{|m−8|} for the following blocks (the
-    same recurrence in the variable T_8(x), stable on [−1, 1])."""
-    t = [jnp.ones_like(x), x]
-    for _ in range(7):
-        t.append(2.0 * x * t[-1] - t[-2])
-    t8 = t[8][..., None]
-    prev = jnp.stack(t[:8], axis=-1)  # T_0..T_7
-    cur = 2.0 * t8 * prev - jnp.stack([t[8 - j] for j in range(8)], axis=-1)  # T_8..T_15
-    blocks = [prev, cur]
-    while 8 * len(blocks) < n:
-        prev, cur = cur, 2.0 * t8 * cur - prev
-        blocks.append(cur)
-    return jnp.concatenate(blocks, axis=-1)[..., :n]
+def _chebyshev_series(x, coef):
+    """Σ_m c_m T_m(x) by Clenshaw's recurrence (x [n_b, U], c [n_b, M]): every step is
+    elementwise on [n_b, U], so XLA fuses the loop and never forms the [n_b, U, M] table of
+    T_m(x)."""
+    b1 = b2 = jnp.zeros_like(x)
+    for m in range(coef.shape[-1] - 1, 0, -1):
+        b1, b2 = 2.0 * x * b1 - b2 + coef[:, m, None], b1
+    return x * b1 - b2 + coef[:, 0, None]
 
 
 def log_band(det, pt: PeriodTerms, mf: MassFunction, gamma, log_span):
@@ -142,9 +135,9 @@ def log_band(det, pt: PeriodTerms, mf: MassFunction, gamma, log_span):
 
     G(a, t_hi) for every a at once: g at :data:`N_CHEB` Chebyshev points on [t_lo, t_hi], the
     antiderivative of its interpolant (a fixed matrix, :data:`_CHEB_INT`) evaluated at the
-    nodes' a as Σ c_m T_m(x) (:func:`_chebyshev_t`; error ≲ 1e-12 of G for a Gaussian over ±6σ);
-    the u-integral by Gauss–Legendre on pieces split at M_turn, M_max, M^obs and where the cut
-    crosses P^obs (5 × :data:`N_B`)."""
+    nodes' a as Σ c_m T_m(x) (:func:`_chebyshev_series`; error ≲ 1e-12 of G for a Gaussian
+    over ±6σ); the u-integral by Gauss–Legendre on pieces split at M_turn, M_max, M^obs and
+    where the cut crosses P^obs (5 × :data:`N_B`)."""
     gamma = as_float(gamma)
     n = det.m_obs.shape[0]
     i = jnp.minimum(pt.b_index, n - 1)
@@ -172,7 +165,7 @@ def log_band(det, pt: PeriodTerms, mf: MassFunction, gamma, log_span):
     # G(a(u), t_hi): the antiderivative's series at x(a) = cos θ, T_m(x) = cos(m θ)
     t_a = jnp.clip(1.5 * (w[:, None] - u), t_lo[:, None], t_hi[:, None])
     x = jnp.clip((t_a - mid[:, None]) / jnp.maximum(half[:, None], 1e-300), -1.0, 1.0)
-    series = jnp.sum(_chebyshev_t(x, N_CHEB + 1) * coef[:, None, :], axis=-1)
+    series = _chebyshev_series(x, coef)
     log_g_int = (jnp.log(jnp.maximum(-series, 1e-300))
                  + jnp.log(jnp.maximum(half, 1e-300))[:, None] + top)
     vals = _log_f(u, m_obs, e_abs, e_frac, mf) + log_g_int + log_wu
