@@ -121,35 +121,74 @@ def _log_f(u, m_obs, err_abs, err_frac, mf: MassFunction):
 
 
 def _chebyshev_series(x, coef):
-    """Σ_m c_m T_m(x) by Clenshaw's recurrence (x [n_b, U], c [n_b, M]): every step is
-    elementwise on [n_b, U], so XLA fuses the loop and never forms the [n_b, U, M] table of
-    T_m(x)."""
-    b1 = b2 = jnp.zeros_like(x)
+    """Σ_m c_m T_m(x) by Clenshaw's recurrence (x [..., U], c [..., M]): every step is
+    elementwise on [..., U], so XLA fuses the loop and never forms the table of T_m(x)."""
+    b1 = b2 = jnp.zeros(jnp.broadcast_shapes(x.shape, coef.shape[:-1] + (1,)))
     for m in range(coef.shape[-1] - 1, 0, -1):
-        b1, b2 = 2.0 * x * b1 - b2 + coef[:, m, None], b1
-    return x * b1 - b2 + coef[:, 0, None]
+        b1, b2 = 2.0 * x * b1 - b2 + coef[..., m, None], b1
+    return x * b1 - b2 + coef[..., 0, None]
+
+
+def _log_tail_parts(log_span, gamma, t_a, t_lo, t_hi, p_obs, p_err, p_crit):
+    """ln G(a, t_hi) = ln ∫_a^{t_hi} g dt at a = ``t_a`` [n_b, U] (rows [n_b]) and its two
+    derivatives, d/dγ = ∫_a t g dt / G − d ln Z/dγ and d/da = −g(a)/G: g at :data:`N_CHEB`
+    Chebyshev points of [t_lo, t_hi] (scaled by its maximum), the antiderivatives of the
+    interpolants of g and t g (the fixed matrix :data:`_CHEB_INT`), both series at once by
+    Clenshaw."""
+    mid, half = 0.5 * (t_hi + t_lo), 0.5 * (t_hi - t_lo)
+    t_c = mid[:, None] + half[:, None] * _CHEB_X
+    lg = _log_g(t_c, p_obs, p_err, p_crit, gamma, log_span)
+    top = jnp.max(lg, axis=-1, keepdims=True)
+    v = jnp.exp(lg - top)
+    coef = jnp.stack([v, t_c * v]) @ _CHEB_INT.T  # [2, n_b, N_CHEB + 1]: P with P(1) = 0
+    x = jnp.clip((t_a - mid[:, None]) / jnp.maximum(half[:, None], 1e-300), -1.0, 1.0)
+    s, s_t = -_chebyshev_series(x, coef)  # ∫_x^1 of the interpolants of g and t g
+    ok = s > 1e-300
+    s_safe = jnp.where(ok, s, 1.0)
+    log_half = jnp.log(jnp.maximum(half, 1e-300))[:, None]
+    log_tail = jnp.log(jnp.where(ok, s, 1e-300)) + log_half + top
+    d_log_z = jax.jvp(lambda g: log_norm(g, log_span), (gamma,), (jnp.ones_like(gamma),))[1]
+    d_gamma = jnp.where(ok, s_t / s_safe, t_a) - d_log_z
+    g_a = jnp.exp(_log_g(t_a, p_obs, p_err, p_crit, gamma, log_span) - top)
+    d_a = jnp.where(ok, -g_a / (s_safe * jnp.exp(log_half)), 0.0)
+    return log_tail, d_gamma, d_a
+
+
+@jax.custom_vjp
+def _log_tail(log_span, gamma, t_a, t_lo, t_hi, p_obs, p_err, p_crit):
+    """ln G(a, t_hi) (:func:`_log_tail_parts`), differentiable in γ and a by its closed-form
+    derivatives: the backward pass is elementwise instead of Clenshaw's recurrence reversed
+    (the span and the rows are data: zero cotangents)."""
+    return _log_tail_parts(log_span, gamma, t_a, t_lo, t_hi, p_obs, p_err, p_crit)[0]
+
+
+def _log_tail_fwd(log_span, gamma, t_a, *rows):
+    log_tail, d_gamma, d_a = _log_tail_parts(log_span, gamma, t_a, *rows)
+    return log_tail, (d_gamma, d_a, log_span, rows)
+
+
+def _log_tail_bwd(res, ct):
+    d_gamma, d_a, log_span, rows = res
+    return (jnp.zeros_like(log_span), jnp.sum(ct * d_gamma), ct * d_a,
+            *(jnp.zeros_like(r) for r in rows))
+
+
+_log_tail.defvjp(_log_tail_fwd, _log_tail_bwd)
 
 
 def log_band(det, pt: PeriodTerms, mf: MassFunction, gamma, log_span):
     """ln ∫_{B_0}^{B_1} f(u) G(3(w − u)/2, t_hi) du for the band rows (``pt.b_index``).
 
-    G(a, t_hi) for every a at once: g at :data:`N_CHEB` Chebyshev points on [t_lo, t_hi], the
-    antiderivative of its interpolant (a fixed matrix, :data:`_CHEB_INT`) evaluated at the
-    nodes' a as Σ c_m T_m(x) (:func:`_chebyshev_series`; error ≲ 1e-12 of G for a Gaussian
-    over ±6σ); the u-integral by Gauss–Legendre on pieces split at M_turn, M_max, M^obs and
-    where the cut crosses P^obs (5 × :data:`N_B`)."""
+    G(a, t_hi) for every a at once from one Chebyshev interpolant of g on [t_lo, t_hi]
+    (:func:`_log_tail`; error ≲ 1e-12 of G for a Gaussian over ±6σ); the u-integral by
+    Gauss–Legendre on pieces split at M_turn, M_max, M^obs and where the cut crosses P^obs
+    (5 × :data:`N_B`)."""
     gamma = as_float(gamma)
     n = det.m_obs.shape[0]
     i = jnp.minimum(pt.b_index, n - 1)
     m_obs, e_abs, e_frac = det.m_obs[i], det.m_err_abs[i], det.m_err_frac[i]
     w, t_lo, t_hi = pt.w[i], pt.t_lo[i], pt.t_hi[i]
     p_obs, p_err, p_crit = pt.p_obs[i], pt.p_err[i], pt.p_crit[i]
-    # g on the Chebyshev points of [t_lo, t_hi], scaled by its maximum
-    mid, half = 0.5 * (t_hi + t_lo), 0.5 * (t_hi - t_lo)
-    t_c = mid[:, None] + half[:, None] * _CHEB_X
-    lg = _log_g(t_c, p_obs, p_err, p_crit, gamma, log_span)
-    top = jnp.max(lg, axis=-1, keepdims=True)
-    coef = (jnp.exp(lg - top) @ _CHEB_INT.T)  # [n_b, N_CHEB + 1]: P with P(1) = 0
     lo, hi = pt.b_lo, pt.b_hi
     # pieces: the kinks of p(u), the peak of f, and u* where the cut crosses the measured
     # period (the middle of G's rise from 0 to G(t_lo, t_hi) across the band)
@@ -162,12 +201,9 @@ def log_band(det, pt: PeriodTerms, mf: MassFunction, gamma, log_span):
     x_b, w_b = _NODES[N_B]
     u = (0.5 * (a + b) + 0.5 * (b - a) * x_b).reshape(lo.shape[0], -1)  # [n_b, 5 N_B]
     log_wu = jnp.log(jnp.maximum(0.5 * (b - a) * w_b, 1e-300)).reshape(lo.shape[0], -1)
-    # G(a(u), t_hi): the antiderivative's series at x(a) = cos θ, T_m(x) = cos(m θ)
+    # G(a(u), t_hi) at the lower end a(u) of the detectable periods
     t_a = jnp.clip(1.5 * (w[:, None] - u), t_lo[:, None], t_hi[:, None])
-    x = jnp.clip((t_a - mid[:, None]) / jnp.maximum(half[:, None], 1e-300), -1.0, 1.0)
-    series = _chebyshev_series(x, coef)
-    log_g_int = (jnp.log(jnp.maximum(-series, 1e-300))
-                 + jnp.log(jnp.maximum(half, 1e-300))[:, None] + top)
+    log_g_int = _log_tail(log_span, gamma, t_a, t_lo, t_hi, p_obs, p_err, p_crit)
     vals = _log_f(u, m_obs, e_abs, e_frac, mf) + log_g_int + log_wu
     return jax.nn.logsumexp(vals, axis=-1)
 
