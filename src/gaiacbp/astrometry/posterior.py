@@ -114,6 +114,9 @@ _LOG_2PI = float(np.log(2.0 * np.pi))
 N_NEWTON = 12  # damped Newton steps from the cascade's fit to the posterior mode
 # ... and to a mode at a fixed planet period, from a circular start far from the fitted orbit
 N_NEWTON_CONDITIONAL = 40
+# systems x draws per vmapped chunk of laplace_posterior: each draw's model is evaluated over
+# every transit at once (~1.2 GB per intermediate at 32 systems x 16000 draws x 300 transits)
+LAPLACE_DRAW_BUDGET: int = 2**17
 
 
 class EpochData(NamedTuple):
@@ -368,6 +371,11 @@ def _start_theta(period, ecc, t_peri, linear):
     return jnp.concatenate([nl, *parts])
 
 
+def _planet_log_period_index(n_orb: int) -> int:
+    """Index of the planet's ln P in θ: the first coordinate of the last orbit."""
+    return 3 * (n_orb - 1)
+
+
 @partial(jax.jit, static_argnames="n_orb")
 def _conditional_start(theta0, data, log_p, *, n_orb: int):
     """Starts for a mode at a fixed planet period (:func:`laplace_posterior`): the planet's
@@ -375,7 +383,7 @@ def _conditional_start(theta0, data, log_p, *, n_orb: int):
     parameters x' solved by weighted least squares for these (the model is linear in x')."""
 
     def one(theta, d, lp):
-        i_p = 3 * (n_orb - 1)
+        i_p = _planet_log_period_index(n_orb)
         theta = theta.at[i_p].set(lp).at[i_p + 1].set(0.0).at[i_p + 2].set(0.0)
         logp, h, k, x_rot = _split(theta, n_orb)
         design = jax.jacfwd(lambda x: _predict(d, logp, h, k, x))(x_rot) * d["sw"][:, None]
@@ -595,8 +603,9 @@ def _finish(out, single, isb, mb, method, diag) -> PosteriorSamples:
 def laplace_posterior(data: EpochData, result: CascadeResult, *, is_binary, m_bin, key,
                       m_bin_err=0.0, n_samples: int = 4000, importance: bool = False,
                       config: FitConfig | None = None, span_day=None,
-                      planet_period_day=None, chunk_size: int = 32) -> PosteriorSamples:
-    """Laplace-approximation draws for every system (vmapped, ``chunk_size`` at a time).
+                      planet_period_day=None, chunk_size: int | None = 32) -> PosteriorSamples:
+    """Laplace-approximation draws for every system (vmapped, ``chunk_size`` at a time, at most
+    :data:`LAPLACE_DRAW_BUDGET` // ``n_samples``; ``None``: that bound alone).
 
     ``data`` (:class:`EpochData`, one system or a padded batch), ``result`` the cascade's fit of
     the same systems, ``is_binary`` (bool or (n,)), ``m_bin`` [M☉] the host's mass (the binary's
@@ -615,6 +624,7 @@ def laplace_posterior(data: EpochData, result: CascadeResult, *, is_binary, m_bi
     data, single, isb, mb, starts, bounds = _setup(data, result, is_binary, m_bin, m_bin_err,
                                                    config, span_day)
     n = data.t.shape[0]
+    chunk_size = max(1, min(chunk_size or LAPLACE_DRAW_BUDGET, LAPLACE_DRAW_BUDGET // n_samples))
     p_fix = (None if planet_period_day is None
              else np.broadcast_to(np.asarray(planet_period_day, float), (n,)))
     out = _empty(n, n_samples)
@@ -631,8 +641,8 @@ def laplace_posterior(data: EpochData, result: CascadeResult, *, is_binary, m_bi
                 if len(idx) > chunk_size else rows  # one compile per chunk size
             d, theta0, b = _group(data, starts, bounds, pad, n_orb)
             free = jnp.ones_like(theta0)
-            if p_fix is not None:  # the planet's ln P: the last orbit's first coordinate
-                i_p = 3 * (n_orb - 1)
+            if p_fix is not None:
+                i_p = _planet_log_period_index(n_orb)
                 eps = 1e-9 * (b.log_p_hi[:, -1] - b.log_p_lo[:, -1])
                 log_p = jnp.clip(jnp.log(p_fix[pad]), b.log_p_lo[:, -1] + eps,
                                  b.log_p_hi[:, -1] - eps)

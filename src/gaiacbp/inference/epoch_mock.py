@@ -80,9 +80,6 @@ from .mock import draw_survey, survey_table, truth_model
 # Laplace draws per catalogue sample: the catalogue's equal-weight samples are resampled from
 # draws weighted by the interim prior, so that most of them are distinct
 LAPLACE_OVERSAMPLING = 4
-# systems x draws per vmapped Laplace chunk: each draw's model is evaluated over every transit
-# at once (~1.2 GB per intermediate at 32 x 16000 draws x 300 transits)
-LAPLACE_BATCH = 2**17
 
 
 def _planets(key, arrays: dict, params: dict, model: ModelConfig) -> dict:
@@ -187,7 +184,7 @@ def draw_epoch_mock(model: ModelConfig, key, *, threshold: float, null_fraction:
         post = laplace_posterior(data, res_d, is_binary=True, m_bin=m_bin,
                                  m_bin_err=mk.binary_mass_frac_err * m_bin, key=k_post,
                                  span_day=span, planet_period_day=p_fix,
-                                 n_samples=n_draws, chunk_size=max(1, LAPLACE_BATCH // n_draws))
+                                 n_samples=n_draws, chunk_size=None)
         detections = detection_table(post, ids[rows[det_rows]], key=k_tab, n_samples=n_samples)
         inside = _within_support(detections, arrays, rows[det_rows], model)
         rejected = [str(h) for h in np.asarray(detections["host_id"])[~inside]]
