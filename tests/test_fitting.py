@@ -15,6 +15,7 @@ import pytest
 from gaiacbp.astrometry import fitting
 from gaiacbp.astrometry.fitting import (
     FitConfig,
+    chunk_plan,
     false_alarm_threshold,
     fit_cascade,
     frequency_grid,
@@ -371,6 +372,19 @@ def test_frequency_grid():
 def test_padded_length_ladder():
     assert [padded_length(n) for n in (10, 33, 50, 64, 65, 97, 129, 193, 257)] == [
         32, 48, 64, 64, 96, 128, 192, 256, 384]
+
+
+def test_chunk_plan_sorts_by_length_and_fills_all_but_the_last_chunk():
+    n_obs = np.array([100, 20, 70, 30, 40, 90, 60, 50, 33, 65])
+    plan = chunk_plan(n_obs, 4, 120)
+    sel = [list(s) for s, _ in plan]
+    assert sel == [[1, 3, 8, 4], [7, 6, 9, 2], [5, 0]]  # ascending n_obs, one part-filled
+    assert [w for _, w in plan] == [48, 96, 120]  # padded_length of each chunk's longest,
+    # capped at the row width (padded_length(100) = 128)
+    assert sorted(np.concatenate(sel)) == list(range(10))
+    flat = chunk_plan(n_obs, 4, 120, bucket=False)
+    assert [list(s) for s, _ in flat] == [[0, 1, 2, 3], [4, 5, 6, 7], [8, 9]]
+    assert {w for _, w in flat} == {120}
 
 
 def test_input_validation():

@@ -66,8 +66,8 @@ threshold at a chosen false-alarm probability comes from fits of simulated null 
 (:func:`false_alarm_threshold`, ``benchmarks/bench_epochs.py``).
 
 Everything is vmapped over systems and jitted once per (chunk size, padded length, grid);
-:func:`fit_cascade` loops over chunks of systems on the host so that memory stays bounded, and
-groups systems by their number of transits (:func:`padded_length`).
+:func:`fit_cascade` loops over chunks of systems on the host so that memory stays bounded, in
+order of their number of transits, each chunk padded to the :func:`padded_length` of its longest.
 """
 
 from functools import partial
@@ -611,6 +611,22 @@ def padded_length(n: int) -> int:
     return size
 
 
+def chunk_plan(n_obs, chunk: int, width: int, *, bucket: bool = True) -> list:
+    """How :func:`fit_cascade` cuts systems with ``n_obs`` transits into chunks of ``chunk``:
+    a list of (system indices, padded width). With ``bucket`` the systems are taken in order of
+    n_obs and each chunk's width is the :func:`padded_length` of its longest (at most
+    ``width``), so only the last chunk is part-filled; otherwise in input order, all at
+    ``width``."""
+    n_obs = np.asarray(n_obs)
+    by_length = np.argsort(n_obs, kind="stable") if bucket else np.arange(n_obs.size)
+    plan = []
+    for s0 in range(0, n_obs.size, chunk):
+        sel = by_length[s0:s0 + chunk]
+        plan.append((sel, min(padded_length(int(n_obs[sel].max())), width) if bucket
+                     else int(width)))
+    return plan
+
+
 def fit_cascade(t_day, psi, parallax_factor, w_mas, sigma_mas, mask=None, *, is_binary=True,
                 config: FitConfig | None = None, span_day=None, chunk_size: int = 128,
                 bucket: bool = True, progress: bool = False) -> CascadeResult:
@@ -623,9 +639,10 @@ def fit_cascade(t_day, psi, parallax_factor, w_mas, sigma_mas, mask=None, *, is_
     (default: the longest span among the systems).
 
     Systems are fitted ``chunk_size`` at a time, one compilation per chunk shape. With
-    ``bucket`` the systems are grouped by :func:`padded_length` of their number of transits and
-    each group is padded only to that length (otherwise all to n_max); the last chunk of a group
-    is filled with copies of its last system. ``progress`` shows a bar (tqdm).
+    ``bucket`` the systems are taken in order of their number of transits and each chunk is
+    padded only to :func:`padded_length` of its longest system (otherwise all to n_max), so
+    that only the last chunk is part-filled (with copies of its last system) and a chunk of
+    short systems is not padded to the longest of the call. ``progress`` shows a bar (tqdm).
     Returns a :class:`CascadeResult` of NumPy arrays in the input order.
     """
     config = FitConfig() if config is None else config
@@ -655,14 +672,7 @@ def fit_cascade(t_day, psi, parallax_factor, w_mas, sigma_mas, mask=None, *, is_
         span_day = float(np.nanmax(np.nanmax(tt, 1) - np.nanmin(tt, 1)))
     grid = frequency_grid(span_day, config)
     chunk = max(1, min(int(chunk_size), n_sys))
-    if bucket:
-        widths = np.array([min(padded_length(int(k)), t.shape[1]) for k in n_obs])
-    else:
-        widths = np.full(n_sys, t.shape[1])
-    jobs = []
-    for width in np.unique(widths):
-        group = np.flatnonzero(widths == width)
-        jobs.extend((group[s0:s0 + chunk], int(width)) for s0 in range(0, group.size, chunk))
+    jobs = chunk_plan(n_obs, chunk, t.shape[1], bucket=bucket)
     it = jobs
     if progress:
         from tqdm.auto import tqdm
@@ -789,6 +799,7 @@ __all__ = [
     "ModelFit",
     "OrbitSolution",
     "Threshold",
+    "chunk_plan",
     "false_alarm_threshold",
     "fit_cascade",
     "fit_epochs",
