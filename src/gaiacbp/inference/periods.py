@@ -50,7 +50,10 @@ from gaiacbp.population.periods import log_norm
 
 N_T: int = 24  # Gauss–Legendre nodes in t over the period window (2e-11 for a ±6σ Gaussian)
 N_B: int = 12  # Gauss–Legendre nodes in u per piece of the band (5 pieces)
-N_CHEB: int = 48  # Chebyshev points for G(a, t_hi) in the band
+# Chebyshev points for G(a, t_hi) in the band: for a Gaussian over ±6σ the antiderivative's
+# largest error is 1.3e-7 of G(t_lo, t_hi) with 32 points (3e-5 with 24, 3e-13 with 48); the
+# reference test's largest |Δ ln T_i| stays 2-3e-8, and the band costs two thirds of 48 points
+N_CHEB: int = 32
 PERIOD_WINDOW_SIGMA: float = 6.0  # period window half-width in σ_P
 _NODES = {n: tuple(np.polynomial.legendre.leggauss(n)) for n in (N_T, N_B)}
 
@@ -180,7 +183,7 @@ def log_band(det, pt: PeriodTerms, mf: MassFunction, gamma, log_span):
     """ln ∫_{B_0}^{B_1} f(u) G(3(w − u)/2, t_hi) du for the band rows (``pt.b_index``).
 
     G(a, t_hi) for every a at once from one Chebyshev interpolant of g on [t_lo, t_hi]
-    (:func:`_log_tail`; error ≲ 1e-12 of G for a Gaussian over ±6σ); the u-integral by
+    (:func:`_log_tail`; error ≲ 1.3e-7 of G for a Gaussian over ±6σ); the u-integral by
     Gauss–Legendre on pieces split at M_turn, M_max, M^obs and where the cut crosses P^obs
     (5 × :data:`N_B`)."""
     gamma = as_float(gamma)
