@@ -15,14 +15,14 @@ Measures, each case in a fresh Python subprocess so that its peak resident memor
   the per-detection part (a Gauss–Legendre mass integral and the closed-form Φ term) is what a
   likelihood evaluation costs.
 * ``fit`` — ``gaiacbp.inference.fit.fit_catalogue`` on a fiducial mock of the paper's 200-pc survey
-  (``models/inference/default.toml``, seed 0), 4 chains × 1000 warm-up / 1000 draws, chains in
-  parallel on 4 XLA CPU devices as in ``gaiacbp fit`` (``XLA_FLAGS`` is set at the top of this
-  file, before JAX starts). Reported: the wall time of the whole ``fit_catalogue`` call and
-  its parts — NUTS and the posterior predictive are timed by wrapping
-  ``gaiacbp.inference.sampler.NutsSampler.run`` and ``gaiacbp.inference.fit.posterior_predictive``
-  (in this worker
-  process only) with timers that wait
-  for their results, and XLA compile time comes from ``jax.monitoring`` —, bulk ESS per
+  (``models/inference/default.toml``, seed 0), with the model file's sampler settings (4 chains;
+  1000 warm-up / 1000 draws for ``default.toml``, 500/500 for ``periods.toml``; ``--fit-draws W
+  S`` sets others), chains in parallel on 4 XLA CPU devices as in ``gaiacbp fit``
+  (``XLA_FLAGS`` is set at the top of this file, before JAX starts). Reported: the wall time
+  of the whole ``fit_catalogue`` call and its parts — NUTS and the posterior predictive are
+  timed by wrapping ``gaiacbp.inference.sampler.NutsSampler.run`` and
+  ``gaiacbp.inference.fit.posterior_predictive`` (in this worker process only) with timers that
+  wait for their results, and XLA compile time comes from ``jax.monitoring`` —, bulk ESS per
   hyperparameter and per second (of NUTS, and of the whole call), mean leapfrog steps per
   iteration, divergences and the largest R-hat.
 
@@ -67,7 +67,6 @@ DEFAULT_COUNTS = (50, 200, 500, 2000)
 COUNT_SURVEY = 40_000  # survey size of the detection-count sweep
 N_DET_FIXED = 500  # detections of the survey-size sweep
 MOCK_ETA = 0.5  # occurrence of the detection pool's mock (5x fiducial: > 2000 detections)
-FIT_CHAINS, FIT_WARMUP, FIT_SAMPLES = 4, 1000, 1000
 CHAIN_DEVICES = 4  # XLA CPU devices requested above
 
 
@@ -201,7 +200,7 @@ def _timed_phase(fn, phases: dict, name: str, clock: "_CompileClock"):
     return wrapper
 
 
-def bench_fit(seed: int = 0) -> list[dict]:
+def bench_fit(draws: tuple[int, int] | None, seed: int = 0) -> list[dict]:
     import gaiacbp.inference.fit as fit_module
     from gaiacbp.inference.fit import fit_catalogue, health_warnings, summarize
     from gaiacbp.inference.mock import draw_mock, write_mock
@@ -210,6 +209,8 @@ def bench_fit(seed: int = 0) -> list[dict]:
     base = rss_mb()
     clock = _CompileClock()
     model = _inference_model(["mock.r_max_pc=200"])
+    chains = model.sampler.chains
+    warmup, samples = draws or (model.sampler.warmup, model.sampler.samples)
     mock = draw_mock(model, jax.random.key(seed))
     # instrumentation (this process only): time fit_catalogue's NUTS run and its posterior
     # predictive separately, waiting for their results
@@ -221,8 +222,8 @@ def bench_fit(seed: int = 0) -> list[dict]:
         survey_path, det_path, _ = write_mock(mock, tmp)
         t0 = time.perf_counter()
         with clock:
-            res = fit_catalogue(det_path, survey_path, model, chains=FIT_CHAINS,
-                                warmup=FIT_WARMUP, samples=FIT_SAMPLES, seed=seed,
+            res = fit_catalogue(det_path, survey_path, model, chains=chains,
+                                warmup=warmup, samples=samples, seed=seed,
                                 progress_bar=False)
         total = time.perf_counter() - t0
         compile_total = clock.seconds
@@ -237,8 +238,8 @@ def bench_fit(seed: int = 0) -> list[dict]:
         "case": "fit_catalogue (NUTS)",
         "n_survey": mock["truth"]["n_binaries"],
         "n_det": mock["truth"]["n_detected"],
-        "chains": FIT_CHAINS, "warmup": FIT_WARMUP, "samples": FIT_SAMPLES,
-        "parallel_chains": jax.local_device_count() >= FIT_CHAINS,
+        "chains": chains, "warmup": warmup, "samples": samples,
+        "parallel_chains": jax.local_device_count() >= chains,
         "compile_s": compile_total,
         "eval_s": None,
         "fit_total_s": total,
@@ -322,6 +323,9 @@ def main(argv=None) -> None:
     ap.add_argument("--repeats", type=int, default=20,
                     help="timed calls after the first one, median reported (>= 10)")
     ap.add_argument("--skip-fit", action="store_true", help="skip the full NUTS fit")
+    ap.add_argument("--fit-draws", type=int, nargs=2, metavar=("WARMUP", "SAMPLES"),
+                    help="warm-up and draws per chain of the full fit (default: the model "
+                         "file's [sampler] settings)")
     ap.add_argument("--json", metavar="PATH", help="also write the results as JSON ('-': stdout)")
     ap.add_argument("--model", default="default.toml",
                     help="inference model under models/inference/ (default: %(default)s; "
@@ -339,7 +343,7 @@ def main(argv=None) -> None:
     if args.worker_fit or args.worker_survey is not None:  # one case, JSON on the last line
         jax.devices()  # start the XLA backend before the baseline RSS is taken
         if args.worker_fit:
-            rows = bench_fit()
+            rows = bench_fit(args.fit_draws)
         else:
             rows = bench_likelihood(args.worker_survey, args.worker_det, args.repeats,
                                     args.worker_sweep)
@@ -356,7 +360,8 @@ def main(argv=None) -> None:
     jobs += [["--worker-survey", str(COUNT_SURVEY), "--worker-det", str(k),
               "--worker-sweep", "detections"] for k in args.counts]
     if not args.skip_fit:
-        jobs.append(["--worker-fit"])
+        jobs.append(["--worker-fit"] + (["--fit-draws", *map(str, args.fit_draws)]
+                                        if args.fit_draws else []))
     rows: list[dict] = []
     for job in jobs:
         print(f"  running {' '.join(job)} ...", file=sys.stderr, flush=True)

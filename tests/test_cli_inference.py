@@ -28,7 +28,10 @@ from gaiacbp.yields.forecast import run_forecast
 MODEL_PATH = models_dir() / "inference" / "default.toml"
 PAPER_MODEL = models_dir() / "sahlmann2015.toml"  # hard mass cut at 30 M_J, no priors
 SETS = ["--set", "mock.r_max_pc=60", "--set", "sampler.predictive_draws=20"]
-FIT = ["--chains", "2", "--warmup", "200", "--samples", "200", "--json", *SETS]
+# the full fit takes its chains and lengths from the model file's [sampler], the short one from
+# the command-line flags
+FIT = ["--set", "sampler.chains=2", "--set", "sampler.warmup=200", "--set",
+       "sampler.samples=200", "--json", *SETS]
 FIT_SHORT = ["--chains", "2", "--warmup", "100", "--samples", "100", "--json", *SETS]
 SUMMARY_KEYS = {"mean", "sd", "q05", "q95", "r_hat", "ess_bulk"}
 HYPER = {"eta", "mass_slope", "mass_max_mj", "sigma_phi_deg"}

@@ -1,6 +1,9 @@
 """Model files (gaiacbp.config): the packaged model, the sensitivity variants, ``extends``,
 ``--set`` overrides and the one-line errors of every bad input (file, key and what was expected)."""
 
+import os
+import subprocess
+import sys
 import tomllib
 from pathlib import Path
 
@@ -54,6 +57,19 @@ def test_packaged_model_loads():
     for key, value in set_keys(default_model_path()).items():
         assert settings[key] == value, key
     assert set(settings) == {f"{s}.{k}" for s in SCHEMA for k in SCHEMA[s]}
+
+
+def test_reading_a_model_file_leaves_jax_unstarted():
+    """``gaiacbp fit`` reads the model file's chain count before it asks XLA for one CPU device
+    per chain (possible only before JAX starts its backend)."""
+    code = ("import os; from gaiacbp.config import load_model, models_dir; "
+            "load_model(models_dir() / 'inference' / 'periods.toml', []); "
+            "os.environ['XLA_FLAGS'] = '--xla_force_host_platform_device_count=3'; "
+            "import jax; print(jax.local_device_count())")
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"} | {"JAX_PLATFORMS": "cpu"}
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                         check=True)
+    assert run.stdout.strip() == "3"
 
 
 def test_variants_exist():

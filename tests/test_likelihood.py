@@ -375,6 +375,29 @@ def test_gradients_match_finite_differences(setup, name):
         assert g[k] == pytest.approx(fd, rel=1e-6, abs=1e-6 * abs(f0) / abs(x)), (k, g[k], fd)
 
 
+def test_mass_window_gradient_in_m_max_with_the_split_point_held():
+    """d/dM_max of mass windows that M_max splits, with the soft edge: the split point is held
+    under differentiation (exact for a continuous integrand), and the gradient matches central
+    differences. (With a hard edge the piece above M_max is empty, −inf, and its gradient is
+    not finite: the sampler needs the soft edge, docs/inference.md.)"""
+    edge = 30.0
+    from gaiacbp.inference.likelihood import _log_window
+    from gaiacbp.population.massfunction import MassFunction
+
+    m_obs = jnp.array([9.0, 11.0])
+    ln_lo, ln_hi = jnp.log(m_obs) - 0.6, jnp.log(m_obs) + 0.6
+    err_abs, err_frac = jnp.array([1.5, 2.0]), jnp.array([0.05, 0.05])
+
+    def window(m_max):
+        mf = MassFunction(slope=-0.3, m_min=0.3, m_max=m_max, m_cap=100.0, edge_slope=edge)
+        return jnp.sum(_log_window(ln_lo, ln_hi, m_obs, err_abs, err_frac, mf))
+
+    x, h = 10.0, 1e-5
+    fd = (float(window(x + h)) - float(window(x - h))) / (2 * h)
+    assert abs(fd) > 0.01  # M_max inside both windows matters
+    assert float(jax.grad(window)(x)) == pytest.approx(fd, rel=1e-6)
+
+
 def test_empty_detection_list(setup):
     """No detections: ln L = −N_exp (the same N_exp as with detections), and finite gradients."""
     empty, host = detection_columns(setup["mock"]["detections"][:0], setup["s_cols"]["id"])

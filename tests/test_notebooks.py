@@ -18,9 +18,11 @@ NOTEBOOK_DIR = Path(__file__).resolve().parents[1] / "notebooks"
 NOTEBOOKS = sorted(NOTEBOOK_DIR.glob("*.ipynb"))
 
 
-# the notebooks of the epoch-level layer, the calibration and the periods take 1.5–4.5 min
-# each even at reduced size (fits and XLA compilation): opt-in (`pytest -m slow`)
-SLOW_NOTEBOOKS = ("04-", "05-", "06-", "07-")
+# the notebooks of the forecast and the inference take ~45 s each at reduced size, those of the
+# calibration, the epoch-level layer and the periods 1.5–4.5 min (fits and XLA compilation):
+# opt-in (`pytest -m slow`), which keeps the default suite near 10 min on 2 cores; the
+# precision notebook stays in it
+SLOW_NOTEBOOKS = ("02-", "03-", "04-", "05-", "06-", "07-")
 RUNS = [pytest.param(p, marks=pytest.mark.slow) if p.stem.startswith(SLOW_NOTEBOOKS) else p
         for p in NOTEBOOKS]
 

@@ -15,7 +15,8 @@ from gaiacbp.inference.mock import draw_mock
 from gaiacbp.inference.sampler import NutsSampler
 
 MODEL_PATH = models_dir() / "inference" / "default.toml"
-WARMUP, SAMPLES = 300, 1500
+WARMUP, SAMPLES = 300, 1500  # the comparison with NumPyro's own loop (slow)
+SHORT = 100  # warm-up length of the default tests' runs (twice as many draws)
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +33,7 @@ def _data(model, seed):
 
 @pytest.fixture(scope="module")
 def sampler(model):
-    return NutsSampler(model, chains=1, warmup=WARMUP, samples=SAMPLES, chunk=300)
+    return NutsSampler(model, chains=1, warmup=SHORT, samples=2 * SHORT, chunk=300)
 
 
 @pytest.fixture(scope="module")
@@ -43,11 +44,11 @@ def runs(model, sampler):
 def test_shapes_and_statistics(runs):
     r = runs[0]
     for name in ("eta", "mass_slope", "mass_max_mj", "sigma_phi_deg", "n_expected"):
-        assert r.samples[name].shape == (1, SAMPLES), name
+        assert r.samples[name].shape == (1, 2 * SHORT), name
         assert np.all(np.isfinite(r.samples[name])), name
     for name in ("diverging", "n_steps", "tree_depth", "step_size", "acceptance_rate",
                  "energy", "lp"):
-        assert r.stats[name].shape == (1, SAMPLES), name
+        assert r.stats[name].shape == (1, 2 * SHORT), name
     assert r.stats["diverging"].dtype == bool
     n = r.stats["n_steps"]
     # a tree of depth d has at most 2^d − 1 leapfrog steps
@@ -59,7 +60,7 @@ def test_shapes_and_statistics(runs):
 
 def test_second_data_set_reuses_the_compiled_chunk(sampler, runs):
     # both runs, warm-up and sampling, went through one compilation of the chunk
-    assert sampler.chunk == 300
+    assert sampler.chunk == SHORT  # the largest length ≤ 300 dividing both phases
     assert sampler._advance._cache_size() == 1
 
 
@@ -72,15 +73,17 @@ def test_chunk_length_divides_both_phases():
     assert _chunk_length(997, 1000, 100) == 1
 
 
-@pytest.mark.slow  # ~90 s: a second sampler run
-def test_agrees_with_numpyro_mcmc(model, sampler, runs):
+@pytest.mark.slow  # ~2 min: two long runs
+def test_agrees_with_numpyro_mcmc(model):
     """Same kernel, NumPyro's own loop: posterior means agree within Monte-Carlo error."""
     data = _data(model, 1)
-    mcmc = MCMC(sampler.kernel, num_warmup=WARMUP, num_samples=SAMPLES, progress_bar=False)
+    long = NutsSampler(model, chains=1, warmup=WARMUP, samples=SAMPLES, chunk=300)
+    mine = long.run(jax.random.key(11), data, progress=False)
+    mcmc = MCMC(long.kernel, num_warmup=WARMUP, num_samples=SAMPLES, progress_bar=False)
     mcmc.run(jax.random.key(99), data)
     ref = mcmc.get_samples()
     for name in ("eta", "mass_slope", "sigma_phi_deg"):
-        a, b = runs[0].samples[name].ravel(), np.asarray(ref[name])
+        a, b = mine.samples[name].ravel(), np.asarray(ref[name])
         # standard error of a difference of means, inflated ×3 for autocorrelation
         se = 3.0 * np.hypot(a.std(), b.std()) / np.sqrt(len(a))
         assert abs(a.mean() - b.mean()) < 4.0 * se, (name, a.mean(), b.mean(), se)

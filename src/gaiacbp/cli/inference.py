@@ -113,13 +113,13 @@ def _truth_for(args):
 
 
 def cmd_fit(args) -> int:
-    request_cpu_devices(args.chains)
+    model = _load(args)  # reading the model file does not start JAX
+    request_cpu_devices(args.chains or model.sampler.chains)
     from gaiacbp.inference.fit import fit_catalogue, health_warnings, print_summary, summarize
     from gaiacbp.inference.truth import mismatch_warning
     from gaiacbp.plots import plot_corner, plot_posterior_predictive
 
     check_out(args.out, (".nc",))
-    model = _load(args)
     truth, truth_path = _truth_for(args)
     if truth is not None and (msg := mismatch_warning(truth, model, truth_path)):
         print(f"WARNING: {msg}", file=sys.stderr)
@@ -199,9 +199,12 @@ def add_commands(sub) -> None:
     f.add_argument("detections", help="detections table (ECSV/FITS)")
     f.add_argument("--survey", required=True, help="survey table (ECSV/FITS)")
     _common_model(f)
-    f.add_argument("--chains", type=positive_int, default=4)
-    f.add_argument("--warmup", type=positive_int, default=1000)
-    f.add_argument("--samples", type=positive_int, default=1000)
+    f.add_argument("--chains", type=positive_int,
+                   help="chains (default: the model file's [sampler] chains)")
+    f.add_argument("--warmup", type=positive_int,
+                   help="warm-up iterations per chain (default: the model file's)")
+    f.add_argument("--samples", type=positive_int,
+                   help="draws per chain (default: the model file's)")
     f.add_argument("--seed", type=int, default=0)
     f.add_argument("--truth", help="a mock's truth.json: marks the true values in the corner "
                    "plot and warns if the mock's model differs from the fit's (default: "

@@ -1,7 +1,8 @@
 """Inference: from a detection list to posteriors of the population hyperparameters.
 
 Catalogues in and out (``catalogue``), the NumPyro likelihood whose selection term is the
-forecast's expected yield (``likelihood``), the NUTS driver compiled once per data shape
+forecast's expected yield (``likelihood``; each detection's mass integrand in ``measurement``,
+its period terms in ``periods``), the NUTS driver compiled once per data shape
 (``sampler``), the fit of a catalogue to InferenceData (``fit``), mock Gaia catalogues (``mock``),
 prior- and posterior-predictive checks (``predictive``) and simulation-based calibration (``sbc``).
 Inference imports every stage below it (physics, population, config, yields); only ``plots`` and

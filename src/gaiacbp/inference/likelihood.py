@@ -60,7 +60,7 @@ from gaiacbp.population.inclination import (
     log_measured_normal_density,
     log_population_normal_density,
 )
-from gaiacbp.population.massfunction import MassFunction, log_pdf, log_pdf_lnm
+from gaiacbp.population.massfunction import MassFunction, log_pdf
 from gaiacbp.yields.pdet import detection_model
 from gaiacbp.yields.periods import (
     PeriodGeometry,
@@ -82,6 +82,7 @@ from gaiacbp.yields.selection import (
     survey_levels_padded,
 )
 
+from .measurement import log_mass_integrand, split_at_mass_max
 from .periods import (
     PERIOD_WINDOW_SIGMA,
     PeriodTerms,
@@ -169,10 +170,6 @@ def fiducial_params(model: ModelConfig) -> dict[str, float]:
     return out
 
 
-def _log_gauss(x, mu, sigma):
-    return -0.5 * ((x - mu) / sigma) ** 2 - jnp.log(sigma) - 0.5 * jnp.log(2.0 * jnp.pi)
-
-
 def _gl_logsumexp(log_f, a, b):
     """ln ∫_a^b exp(log_f(u)) du by Gauss–Legendre (a ≤ b; −inf on an empty interval)."""
     half = 0.5 * (b - a)
@@ -186,13 +183,10 @@ def _log_window(ln_lo, ln_hi, m_obs, err_abs, err_frac, mf: MassFunction, pdet=N
     inside: two Gauss–Legendre pieces split at M_max, so that each integrand is smooth.
     ``pdet`` = (ln M nodes, P_det) [n, B] of :func:`gaiacbp.yields.selection.
     smooth_detection_curve` (None: the step criterion, P_det = 1 in the window)."""
-    k = jnp.clip(jnp.log(as_float(mf.m_max)), ln_lo, ln_hi)
+    k = jnp.clip(split_at_mass_max(jnp.log(as_float(mf.m_max)), mf), ln_lo, ln_hi)
 
     def log_f(u):
-        m = jnp.exp(u)
-        out = (log_pdf_lnm(m, mf)
-               + _log_gauss(m_obs[..., None], m,
-                            jnp.hypot(err_abs[..., None], err_frac[..., None] * m)))
+        out = log_mass_integrand(u, m_obs, err_abs, err_frac, mf)
         if pdet is not None:
             p = jax.vmap(jnp.interp)(u, pdet[0], pdet[1])
             out = out + jnp.log(jnp.maximum(p, 1e-300))

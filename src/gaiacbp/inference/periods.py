@@ -45,8 +45,10 @@ import numpy as np
 
 from gaiacbp._jax import as_float
 from gaiacbp.population.inclination import LOG_4PI, log_population_normal_density
-from gaiacbp.population.massfunction import MassFunction, log_pdf, log_pdf_lnm
+from gaiacbp.population.massfunction import MassFunction, log_pdf
 from gaiacbp.population.periods import log_norm
+
+from .measurement import log_gauss, log_mass_integrand, split_at_mass_max
 
 N_T: int = 24  # Gauss–Legendre nodes in t over the period window (2e-11 for a ±6σ Gaussian)
 N_B: int = 12  # Gauss–Legendre nodes in u per piece of the band (5 pieces)
@@ -99,14 +101,10 @@ def _gl(log_f, a, b, n):
             + jnp.log(jnp.maximum(half, 1e-300)))
 
 
-def _log_gauss(x, mu, sigma):
-    return -0.5 * ((x - mu) / sigma) ** 2 - jnp.log(sigma) - 0.5 * jnp.log(2.0 * jnp.pi)
-
-
 def _log_g(t, p_obs, p_err, p_crit, gamma, log_span):
     """ln g(t) = ln p(t|γ) + ln N(P^obs | k_crit P_bin e^t, σ_P) (inside the support)."""
     return (gamma * t - log_norm(gamma, log_span)
-            + _log_gauss(p_obs[..., None], p_crit[..., None] * jnp.exp(t), p_err[..., None]))
+            + log_gauss(p_obs[..., None], p_crit[..., None] * jnp.exp(t), p_err[..., None]))
 
 
 def log_period_window(pt: PeriodTerms, gamma, log_span):
@@ -114,13 +112,6 @@ def log_period_window(pt: PeriodTerms, gamma, log_span):
     gamma = as_float(gamma)
     return _gl(lambda t: _log_g(t, pt.p_obs, pt.p_err, pt.p_crit, gamma, log_span),
                pt.t_lo, pt.t_hi, N_T)
-
-
-def _log_f(u, m_obs, err_abs, err_frac, mf: MassFunction):
-    """ln f(u) = ln p(u|Λ) + ln N(M^obs | e^u, σ(e^u)) (the integrand of the mass window)."""
-    m = jnp.exp(u)
-    return log_pdf_lnm(m, mf) + _log_gauss(m_obs[..., None], m,
-                                           jnp.hypot(err_abs[..., None], err_frac[..., None] * m))
 
 
 def _chebyshev_series(x, coef):
@@ -197,7 +188,8 @@ def log_band(det, pt: PeriodTerms, mf: MassFunction, gamma, log_span):
     # period (the middle of G's rise from 0 to G(t_lo, t_hi) across the band)
     u_star = w - 2.0 * jnp.log(p_obs / p_crit) / 3.0
     knots = jnp.stack([jnp.log(jnp.maximum(as_float(mf.turn_mj), 1e-300)) + 0.0 * lo,
-                       jnp.log(as_float(mf.m_max)) + 0.0 * lo, jnp.log(m_obs), u_star], axis=-1)
+                       split_at_mass_max(jnp.log(as_float(mf.m_max)), mf) + 0.0 * lo,
+                       jnp.log(m_obs), u_star], axis=-1)
     knots = jnp.sort(jnp.clip(knots, lo[:, None], hi[:, None]), axis=-1)
     ends = jnp.concatenate([lo[:, None], knots, hi[:, None]], axis=-1)  # [n_b, 6]
     a, b = ends[:, :-1, None], ends[:, 1:, None]  # 5 pieces
@@ -207,7 +199,7 @@ def log_band(det, pt: PeriodTerms, mf: MassFunction, gamma, log_span):
     # G(a(u), t_hi) at the lower end a(u) of the detectable periods
     t_a = jnp.clip(1.5 * (w[:, None] - u), t_lo[:, None], t_hi[:, None])
     log_g_int = _log_tail(log_span, gamma, t_a, t_lo, t_hi, p_obs, p_err, p_crit)
-    vals = _log_f(u, m_obs, e_abs, e_frac, mf) + log_g_int + log_wu
+    vals = log_mass_integrand(u, m_obs, e_abs, e_frac, mf) + log_g_int + log_wu
     return jax.nn.logsumexp(vals, axis=-1)
 
 

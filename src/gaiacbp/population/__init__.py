@@ -37,6 +37,7 @@ from .massfunction import (
     log_norm,
     log_pdf,
     log_pdf_lnm,
+    log_pdf_u,
     quantile,
     survival,
 )
@@ -46,7 +47,8 @@ __all__ = [
     "draw_eccentricity", "draw_mass_ratio", "draw_primary_mass", "kappa_from_sigma_deg",
     "local_slope",
     "log_fisher_phi", "log_measured_normal_density", "log_measured_phi_density", "log_norm",
-    "log_pdf", "log_pdf_lnm", "log_population_normal_density", "mutual_inclination_candidates",
+    "log_pdf", "log_pdf_lnm", "log_pdf_u", "log_population_normal_density",
+    "mutual_inclination_candidates",
     "normal_angles", "orbit_normal", "period_fraction", "quantile", "sample_fisher_about",
     "sample_isotropic", "survival",
 ]

@@ -22,12 +22,14 @@ reflection, which preserves solid angle) — not of their densities in Φ, which
 candidate by its sin Φ.
 """
 
+import math
+
 import jax
 import jax.numpy as jnp
 
 from gaiacbp._jax import as_float
 
-LOG_4PI = float(jnp.log(4.0 * jnp.pi))
+LOG_4PI = math.log(4.0 * math.pi)
 
 
 def log_sinh_over_x(x):

@@ -91,7 +91,12 @@ def local_slope(ln_m, mf: MassFunction):
 
 def log_pdf_lnm(m_mj, mf: MassFunction):
     """ln p(ln M): log density per unit ln M [−inf outside the support]."""
-    u = jnp.log(as_float(m_mj))
+    return log_pdf_u(jnp.log(as_float(m_mj)), mf)
+
+
+def log_pdf_u(u, mf: MassFunction):
+    """ln p(ln M) at u = ln M [ln M_J] (:func:`log_pdf_lnm` without taking the logarithm)."""
+    u = as_float(u)
     (lo1, lo2, lo3), (_, _, hi3), (c, a, mb), (st1, st2, st3), (_, _, alive3) = _segments(mf)
     lp = jnp.where(
         u < lo2, st1 + c * (u - lo1),
@@ -136,6 +141,7 @@ __all__ = [
     "log_norm",
     "log_pdf",
     "log_pdf_lnm",
+    "log_pdf_u",
     "quantile",
     "survival",
 ]
