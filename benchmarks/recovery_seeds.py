@@ -1,12 +1,14 @@
 """Recovery over several seeds: mocks at the fiducial point of an inference model, each fitted.
 
 For every seed: ``draw_mock(model, key(seed))`` (the model file's own survey, 200 pc for
-``periods.toml``), written and fitted by ``fit_catalogue`` (4 chains × 1000/1000, the CLI's
-settings; 20 posterior-predictive draws). Per hyperparameter it reports the posterior mean, sd,
-the 5–95 % interval and z = (mean − truth)/sd; over the seeds, the fraction of 90 % intervals
-that hold the truth and Σ z² (≈ χ² with one degree of freedom per seed when the posterior is
-calibrated and near-Gaussian: too large a sum means posteriors too narrow or biased). One fit of
-a 200-pc periods mock takes ~2 min on this machine when it is idle.
+``periods.toml``), written and fitted by ``fit_catalogue`` (4 chains × 1000/1000, fixed here so
+that runs stay comparable whatever the model file's ``[sampler]`` says; 20 posterior-predictive
+draws). Per hyperparameter it reports the fit's summary (``gaiacbp.inference.fit.summarize``:
+posterior mean, sd, the 5–95 % interval, R-hat, bulk ESS) and z = (mean − truth)/sd; over the
+seeds, the fraction of 90 % intervals that hold the truth and Σ z² (≈ χ² with one degree of
+freedom per seed when the posterior is calibrated and near-Gaussian: too large a sum means
+posteriors too narrow or biased). One fit of a 200-pc periods mock takes ~2 min on this machine
+when it is idle.
 
     .venv/bin/python benchmarks/recovery_seeds.py --model periods.toml --seeds 4 5 6 7
 """
@@ -26,7 +28,7 @@ from _harness import machine_info, write_json  # noqa: E402
 from scipy import stats  # noqa: E402
 
 from gaiacbp.config import load_model, models_dir  # noqa: E402
-from gaiacbp.inference.fit import fit_catalogue  # noqa: E402
+from gaiacbp.inference.fit import fit_catalogue, summarize  # noqa: E402
 from gaiacbp.inference.mock import draw_mock, write_mock  # noqa: E402
 
 
@@ -39,11 +41,8 @@ def one_seed(model, seed: int, folder: Path) -> dict:
                         seed=0, progress_bar=False, predictive_draws=20)
     row = {"seed": seed, "n_det": mock["truth"]["n_detected"],
            "divergences": int(res.divergences), "wall_s": time.perf_counter() - t0}
-    for k in res.names:
-        x = np.asarray(res.idata.posterior[k]).reshape(-1)
-        row[k] = {"truth": truth[k], "mean": float(x.mean()), "sd": float(x.std()),
-                  "z": float((x.mean() - truth[k]) / x.std()),
-                  "q05": float(np.quantile(x, 0.05)), "q95": float(np.quantile(x, 0.95))}
+    for k, s in summarize(res.idata, res.names).items():
+        row[k] = {"truth": truth[k], **s, "z": (s["mean"] - truth[k]) / s["sd"]}
     return row
 
 

@@ -68,7 +68,7 @@ import numpy as np
 
 from gaiacbp._jax import as_float, exprel
 from gaiacbp.physics.orbits import mass_limit_mj
-from gaiacbp.population.massfunction import MassFunction, local_slope, log_pdf_lnm, survival
+from gaiacbp.population.massfunction import MassFunction, local_slope, log_pdf_u, survival
 from gaiacbp.population.periods import critical_period_ratio, log_norm
 
 from .selection import N_MOMENTS, compress
@@ -137,7 +137,7 @@ def qhat_coefficients(edges, mf: MassFunction, gamma) -> QhatCoefficients:
     # S at the centres and at those 12 nodes in one evaluation; p and the slope at the centres
     s_all = survival(jnp.exp(jnp.concatenate([c, v])), mf)
     s_val, s_kink = s_all[:c.shape[0]], s_all[c.shape[0]:].reshape(4, 3)
-    p_val = jnp.exp(log_pdf_lnm(jnp.exp(c), mf))
+    p_val = jnp.exp(log_pdf_u(c, mf))
     slope = local_slope(c, mf)
     # S^{(k)}(c)/k!: S, then −s^{k−1} p / k! (k = 1..N_HALF): [G, N_HALF + 1] (products, few
     # kernels: the sums below are small matrix products)

@@ -47,7 +47,7 @@ import numpy as np
 
 from gaiacbp._jax import as_float
 from gaiacbp.physics.orbits import mass_limit_mj
-from gaiacbp.population.massfunction import MassFunction, local_slope, log_pdf_lnm, survival
+from gaiacbp.population.massfunction import MassFunction, local_slope, log_pdf_u, survival
 
 N_MOMENTS: int = 6  # K: order of the Taylor series in each bin
 BIN_WIDTH: float = 0.005  # target width of the ln-mass bins
@@ -291,7 +291,7 @@ def detection_sum(cs: CompressedSurvey, mf: MassFunction):
     """Σ_j S(M_lim,j | Λ): the expected detections per planet-hosting rate (η = 1)."""
     u = cs.centres
     s_g = survival(jnp.exp(u), mf)
-    p_g = jnp.exp(log_pdf_lnm(jnp.exp(u), mf))
+    p_g = jnp.exp(log_pdf_u(u, mf))
     slope = local_slope(u, mf)
     n = jnp.arange(1, N_MOMENTS + 1)
     fact = jnp.cumprod(n.astype(u.dtype))
