@@ -8,6 +8,7 @@ per task (the pickled parameters in, the JSON result out).
 
     .venv/bin/python benchmarks/bench_injection.py /tmp/pdet-dr4.campaign --wall 1012
     .venv/bin/python benchmarks/bench_injection.py --run 2048 --workers 2   # a fresh campaign
+    .venv/bin/python benchmarks/bench_injection.py --append /tmp/new.campaign --wall 700
 """
 
 import argparse
@@ -53,6 +54,8 @@ def main(argv=None) -> None:
     ap.add_argument("--wall", type=float, nargs="*", help="wall time of each folder's run [s]")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--run", type=int, metavar="N", help="run a fresh DR4 campaign of N systems")
+    ap.add_argument("--append", action="store_true",
+                    help="keep the campaigns already in results/injection.json (earlier runs)")
     args = ap.parse_args(argv)
     rows = []
     if args.run:
@@ -71,8 +74,11 @@ def main(argv=None) -> None:
         rows.append(summarize(folder, wall, args.workers))
     for r in rows:
         print(json.dumps(r))
-    write_json(RESULTS / "injection.json", {"machine": machine_info(), "load_avg":
-                                            os.getloadavg()[0], "campaigns": rows})
+    out = RESULTS / "injection.json"
+    if args.append and out.exists():
+        rows = json.loads(out.read_text())["campaigns"] + rows
+    write_json(out, {"machine": machine_info(), "load_avg": os.getloadavg()[0],
+                     "campaigns": rows})
 
 
 if __name__ == "__main__":

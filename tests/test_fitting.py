@@ -339,14 +339,40 @@ def test_periodogram_peaks_at_the_injected_period_and_matches_refits():
     data = {"t": jnp.asarray(t), "psi": jnp.asarray(psi), "f": jnp.asarray(f),
             "w": jnp.asarray(w), "sw": jnp.asarray(1 / sigma)}
     g = frequency_grid(1800.0)
-    nu, power = fitting._periodogram(data, fitting._base(data, []), g.nu0, g.dnu, g.n_uniform,
-                                     g.tail, 512)
+    nu, power, _ = fitting._periodogram(data, fitting._base(data, []), g.nu0, g.dnu,
+                                        g.n_uniform, g.tail, 512)
     nu, power = np.asarray(nu), np.asarray(power)
     assert abs(1 / nu[np.argmax(power)] / 77.0 - 1) < 0.01
     chi2_5 = numpy_wls(numpy_design(t, psi, f, []), w, sigma)[0]
     for k in (0, 17, 1000, g.n_uniform - 1, nu.size - 1):  # block edges and the tail included
         chi2 = numpy_wls(numpy_design(t, psi, f, [(1 / nu[k], 0.0, 0.0)]), w, sigma)[0]
         np.testing.assert_allclose(power[k], chi2_5 - chi2, rtol=1e-6, atol=1e-6)
+
+
+def test_held_orbit_periodogram_from_the_shared_five_parameter_gram_equals_refits():
+    # a search with a held (linearised) orbit reuses the five-parameter search's S₅ and removes
+    # only its own further basis columns: the same Δχ² as computing S from scratch, and as
+    # NumPy refits of the full design
+    t, psi, f, w, sigma = toy()
+    w = w + 0.4 * np.cos(psi + 2 * np.pi * t / 410.0)  # a second signal for the held orbit
+    data = {"t": jnp.asarray(t), "psi": jnp.asarray(psi), "f": jnp.asarray(f),
+            "w": jnp.asarray(w), "sw": jnp.asarray(1 / sigma)}
+    g = frequency_grid(1800.0)
+    _, _, gram5 = fitting._periodogram(data, fitting._base(data, []), g.nu0, g.dnu,
+                                       g.n_uniform, g.tail, 128)
+    held = jnp.asarray([np.log(77.3), 0.2, -0.1])
+    base = fitting._base(data, [held], linearize=True)
+    nu, shared, none = fitting._periodogram(data, base, g.nu0, g.dnu, g.n_uniform, g.tail, 128,
+                                            gram5)
+    assert none is None
+    _, direct, _ = fitting._periodogram(data, base, g.nu0, g.dnu, g.n_uniform, g.tail, 128)
+    shared, direct = np.asarray(shared), np.asarray(direct)
+    assert abs(nu[np.argmax(shared)] - 1 / 410.0) <= g.dnu  # within a grid step
+    np.testing.assert_allclose(shared, direct, rtol=1e-9, atol=1e-9 * direct.max())
+    for k in (0, 127, 128, g.n_uniform - 1, nu.size - 1):  # block edges and the tail
+        x_t, y_t = np.cos(2 * np.pi * nu[k] * t), np.sin(2 * np.pi * nu[k] * t)
+        ref = fitting._added_dchi2(base, jnp.asarray(x_t[None]), jnp.asarray(y_t[None]))[0]
+        np.testing.assert_allclose(shared[k], ref, rtol=1e-7, atol=1e-7)
 
 
 def test_peaks_are_local_maxima_in_frequency():
@@ -379,8 +405,9 @@ def test_chunk_plan_sorts_by_length_and_fills_all_but_the_last_chunk():
     plan = chunk_plan(n_obs, 4, 120)
     sel = [list(s) for s, _ in plan]
     assert sel == [[1, 3, 8, 4], [7, 6, 9, 2], [5, 0]]  # ascending n_obs, one part-filled
-    assert [w for _, w in plan] == [48, 96, 120]  # padded_length of each chunk's longest,
-    # capped at the row width (padded_length(100) = 128)
+    # padded_length of each chunk's longest, also beyond the row width (padded_length(100) =
+    # 128 > 120: fit_cascade pads the rows), so that a call compiles only the ladder's widths
+    assert [w for _, w in plan] == [48, 96, 128]
     assert sorted(np.concatenate(sel)) == list(range(10))
     flat = chunk_plan(n_obs, 4, 120, bucket=False)
     assert [list(s) for s, _ in flat] == [[0, 1, 2, 3], [4, 5, 6, 7], [8, 9]]

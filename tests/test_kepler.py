@@ -28,6 +28,17 @@ def test_accuracy_against_bisection(e):
     assert np.max(np.abs(E - bisection_reference(m, e))) < 1e-12
 
 
+@pytest.mark.parametrize("e", [0.0, 0.3, 0.85, 0.99])
+def test_orbit_xy_uses_the_sine_and_cosine_of_the_solved_anomaly(e):
+    # the solver carries sin E and cos E through its corrections by rotation (one sine and
+    # cosine per element): they must equal the functions evaluated at the returned E
+    m = np.concatenate([np.linspace(-13.0, 13.0, 20001), np.geomspace(1e-10, 0.5, 2000)])
+    E = np.asarray(eccentric_anomaly(m, e))
+    x, y = (np.asarray(v) for v in orbit_xy(m, e))
+    np.testing.assert_allclose(x, np.cos(E) - e, rtol=0, atol=2e-15)
+    np.testing.assert_allclose(y, np.sqrt(1 - e * e) * np.sin(E), rtol=0, atol=2e-15)
+
+
 def test_symmetries_and_limits():
     m = np.linspace(-6.0, 6.0, 101)
     e = 0.7
@@ -60,8 +71,8 @@ def test_gradients(m, e, order):
     # derivative is tested below instead)
     check_grads(eccentric_anomaly, (m, e), order=order, modes=["fwd", "rev"], eps=1e-5,
                 atol=1e-6, rtol=1e-6)
-    check_grads(lambda a, b: jnp.stack(orbit_xy(a, b)), (m, e), order=1, modes=["fwd", "rev"],
-                eps=1e-6)
+    check_grads(lambda a, b: jnp.stack(orbit_xy(a, b)), (m, e), order=order,
+                modes=["fwd", "rev"], eps=1e-5, atol=1e-6, rtol=1e-6)
 
 
 def test_second_derivative_is_the_analytic_one():

@@ -17,8 +17,10 @@ El-Badry et al. 2024, do the same):
    (5 parameters, or 5 + the orbit already found, its non-linear elements held), r₀ its
    residual and C the new columns {X, Y} × {cos ψ, sin ψ},
    Δχ²(ν) = (Cᵀr₀)ᵀ S⁻¹ (Cᵀr₀), S = CᵀC − (QᵀC)ᵀ(QᵀC) (a Schur complement: no refit per
-   trial; every sum over transits is a matrix product, and cos, sin come from one evaluation
-   per block of trials by angle addition). Trial frequencies are uniform in ν from
+   trial; every sum over transits is a matrix product, the angle addition that gives every
+   trial's cos, sin from a block's start is done inside that product, and the searches with
+   a held orbit reuse the first search's CᵀC − (Q₅ᵀC)ᵀ(Q₅ᵀC) of the five astrometric
+   columns; :func:`_periodogram`). Trial frequencies are uniform in ν from
    1/(``p_max_span`` × T) to 1/``p_min_day`` with spacing 1/(``oversample`` T) — the
    resolution a span T needs, which a grid uniform in log P would waste at short periods —
    plus ``n_long`` log-spaced periods from T/2 to the longest, where the frequency grid is
@@ -78,7 +80,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from .kepler import orbit_xy
-from .model import astrometric_columns, campbell_from_thiele_innes, orbit_columns
+from .model import (
+    N_ASTROMETRIC,
+    astrometric_columns,
+    campbell_from_thiele_innes,
+    orbit_columns,
+)
 from .model import planet_mass_from_reflex as _planet_mass_from_reflex
 
 _TWO_PI = 2.0 * np.pi
@@ -102,7 +109,7 @@ class FitConfig(NamedTuple):
     n_second_starts: int = 2  # one-orbit solutions the second search starts from (≤ n_cand.)
     n_pair_peaks: int = 6  # one-orbit peaks paired for a joint two-orbit start (0: none)
     linearize_held: bool = True  # the held orbit may move to first order in the search
-    block: int = 512  # trial frequencies evaluated at once (memory vs speed)
+    block: int = 256  # trial frequencies per angle-addition block of the periodogram
     scan_offsets: tuple[float, ...] = (-1.0, -0.5, 0.0, 0.5, 1.0)  # scanned around each peak
                                                                    # [frequency-grid steps]
 
@@ -274,7 +281,10 @@ def _base(data, base_us, linearize: bool = False) -> _Base:
     """The base model of a search: 5 astrometric columns and the held orbits' 4 each; with
     ``linearize`` also (∂D/∂u) x̂ per held orbit (3 columns each, x̂ the base fit's linear
     parameters), so that the held orbits' (ln P, h, k) may move to first order with the trial
-    orbit — a held orbit slightly off its joint optimum otherwise leaks alias peaks."""
+    orbit — a held orbit slightly off its joint optimum otherwise leaks alias peaks.
+
+    The astrometric columns come first, so Q's first five columns span them whatever the held
+    orbits (what :func:`_periodogram` relies on to share work between searches)."""
     sw, psi = data["sw"], data["psi"]
     d = _design(data, base_us)
     if linearize and base_us:
@@ -294,59 +304,133 @@ def _base(data, base_us, linearize: bool = False) -> _Base:
     return _Base(q, mmat, wpsi, r0 @ r0)
 
 
+# The added columns C: 0 X cos ψ, 1 X sin ψ, 2 Y cos ψ, 3 Y sin ψ; the 4 × 4 matrices CᵀC and
+# S are kept as their 10 entries (i ≥ j) in this order, as (…, 10) arrays
+_PAIRS = ((0, 0), (1, 0), (1, 1), (2, 0), (2, 1), (2, 2), (3, 0), (3, 1), (3, 2), (3, 3))
+
+
+def _gram_entries(xx, xy, yy):
+    """CᵀC (…, 10) from its three products with W {cos²ψ, cos ψ sin ψ, sin²ψ} (…, 3) each."""
+    return jnp.stack([xx[:, 0], xx[:, 1], xx[:, 2], xy[:, 0], xy[:, 1], yy[:, 0], xy[:, 1],
+                      xy[:, 2], yy[:, 1], yy[:, 2]], axis=1)
+
+
+def _gram(x, y, wpsi):
+    """CᵀC for a batch of trial orbits ``x``, ``y`` (k, n) → (k, 10): products of x², xy, y²
+    with W {cos²ψ, cos ψ sin ψ, sin²ψ}."""
+    return _gram_entries((x * x) @ wpsi, (x * y) @ wpsi, (y * y) @ wpsi)
+
+
+def _schur_dchi2(s, mx, my, n_q):
+    """Remove ``n_q`` basis columns from S and give the Δχ² of the added orbits.
+
+    ``s`` (k, 10): S of the columns removed so far (CᵀC for none); ``mx``, ``my`` (k, 2 n_q + 2):
+    x and y times [Q sw cos ψ, Q sw sin ψ, sw cos ψ r₀, sw sin ψ r₀] for the basis columns Q to
+    remove and the base's residual r₀. Returns S − (QᵀC)ᵀ(QᵀC) and Δχ² = (Cᵀr₀)ᵀ S⁻¹ (Cᵀr₀),
+    S with a 10⁻¹⁰ relative ridge, inverted by an unrolled 4 × 4 Cholesky factorisation.
+    """
+    qtc = [mx[:, :n_q], mx[:, n_q:2 * n_q], my[:, :n_q], my[:, n_q:2 * n_q]]
+    b = [mx[:, 2 * n_q], mx[:, 2 * n_q + 1], my[:, 2 * n_q], my[:, 2 * n_q + 1]]
+    s = s - jnp.stack([jnp.sum(qtc[i] * qtc[j], axis=1) for i, j in _PAIRS], axis=1)
+    smat = {ij: s[:, k] for k, ij in enumerate(_PAIRS)}
+    ridge = 1e-10 * (smat[(0, 0)] + smat[(1, 1)] + smat[(2, 2)] + smat[(3, 3)])
+    for i in range(4):
+        smat[(i, i)] = smat[(i, i)] + ridge
+    return s, _quad_form_4(smat, b)
+
+
 def _added_dchi2(base: _Base, x, y):
     """Δχ² of adding orbit columns {X, Y} × {cos ψ, sin ψ} to the base model, for a batch of
     trial orbits: ``x``, ``y`` (k, n) → (k,).
 
     With Q the base basis, r₀ its residual and C the new weighted columns,
     S = CᵀC − (QᵀC)ᵀ(QᵀC) and Δχ² = (Cᵀr₀)ᵀ S⁻¹ (Cᵀr₀): every sum over transits is a matrix
-    product of x, y, x², xy, y² with fixed (n, ·) matrices, and S is inverted by an unrolled
-    4×4 Cholesky factorisation.
+    product of x, y, x², xy, y² with fixed (n, ·) matrices (:func:`_gram`,
+    :func:`_schur_dchi2`).
     """
-    npar = base.q.shape[1]
-    mx, my = x @ base.mmat, y @ base.mmat
-    xx, xy, yy = (x * x) @ base.wpsi, (x * y) @ base.wpsi, (y * y) @ base.wpsi
-    qtc = [mx[:, :npar], mx[:, npar:2 * npar], my[:, :npar], my[:, npar:2 * npar]]
-    b = [mx[:, 2 * npar], mx[:, 2 * npar + 1], my[:, 2 * npar], my[:, 2 * npar + 1]]
-    # columns: 0 X cos ψ, 1 X sin ψ, 2 Y cos ψ, 3 Y sin ψ
-    ctc = {(0, 0): xx[:, 0], (1, 0): xx[:, 1], (1, 1): xx[:, 2], (2, 0): xy[:, 0],
-           (2, 1): xy[:, 1], (3, 0): xy[:, 1], (3, 1): xy[:, 2], (2, 2): yy[:, 0],
-           (3, 2): yy[:, 1], (3, 3): yy[:, 2]}
-    smat = {ij: v - jnp.sum(qtc[ij[0]] * qtc[ij[1]], axis=1) for ij, v in ctc.items()}
-    ridge = 1e-10 * (smat[(0, 0)] + smat[(1, 1)] + smat[(2, 2)] + smat[(3, 3)])
-    for i in range(4):
-        smat[(i, i)] = smat[(i, i)] + ridge
-    return _quad_form_4(smat, b)
+    return _schur_dchi2(_gram(x, y, base.wpsi), x @ base.mmat, y @ base.mmat,
+                        base.q.shape[1])[1]
 
 
-def _periodogram(data, base: _Base, nu0, dnu, n_uniform, tail, block):
+def _trig_products(ca, sa, cb, sb, m):
+    """Σₙ cos φₖₙ mₙ and Σₙ sin φₖₙ mₙ for the phases φ = aⱼ + bᵢ of the trials k = j·blk + i.
+
+    ``ca``, ``sa`` (nb, n): cos and sin of a; ``cb``, ``sb`` (blk, n): of b; ``m`` (n, c) → two
+    (nb·blk, c) arrays. The angle addition cos(a + b) = cos a cos b − sin a sin b goes into the
+    matrix product: the block offsets modulate ``m`` and one (blk, 2n) × (2n, nb·2c) product
+    gives every trial, so no (trials × transits) array is formed (on a CPU that array's memory
+    traffic, not the arithmetic, set the periodogram's speed).
+    """
+    ca, sa = ca[:, :, None], sa[:, :, None]
+    left = jnp.concatenate([cb, sb], axis=1)  # (blk, 2n)
+    right = jnp.concatenate([jnp.concatenate([ca * m, sa * m], axis=2),
+                             jnp.concatenate([-sa * m, ca * m], axis=2)], axis=1)
+    out = jnp.einsum("in,jnc->jic", left, right)  # (nb, blk, 2c)
+    c = m.shape[1]
+    out = out.reshape(-1, 2 * c)
+    return out[:, :c], out[:, c:]
+
+
+class _Gram5(NamedTuple):
+    """S₅ = CᵀC − (Q₅ᵀC)ᵀ(Q₅ᵀC) of the five astrometric columns (basis Q₅) at every trial
+    frequency of a periodogram: ``uniform`` (blocks × block, 10) and ``tail`` (n_tail, 10)."""
+
+    uniform: jnp.ndarray
+    tail: jnp.ndarray
+
+
+def _periodogram(data, base: _Base, nu0, dnu, n_uniform, tail, block, gram5=None):
     """Δχ² of adding a circular orbit (X = cos φ, Y = sin φ, φ = 2πνt) at each trial frequency
     to the base model (:func:`_added_dchi2`).
 
-    Frequencies: ``n_uniform`` values nu0 + k dnu (nu0, dnu may be traced), then ``tail``; in
-    blocks of ``block`` frequencies whose cos φ, sin φ come from the block start by angle
-    addition (one sine and cosine per transit and block instead of one per trial).
-    Returns (frequencies, Δχ²).
+    Frequencies: ``n_uniform`` values nu0 + k dnu (nu0, dnu may be traced), then ``tail``. The
+    uniform ones, in blocks of ``block``, have phases φ = aⱼ + bᵢ (aⱼ the block's start, bᵢ
+    the offset in it), and every sum over transits comes from :func:`_trig_products`: x and y
+    times the base's matrix, and CᵀC through x² = (1 + cos 2φ)/2, xy = sin 2φ / 2,
+    y² = (1 − cos 2φ)/2 — the same products at the doubled phases.
+
+    Every base begins with the five astrometric columns (:func:`_base`), and the part of S they
+    remove depends only on their span, not on the rest of the base. So the five-parameter
+    search (``gram5=None``, its base the five columns alone) returns its S per trial, S₅
+    (:class:`_Gram5`), and a search with held orbits takes it as ``gram5`` and removes only
+    its further basis columns: no CᵀC and no products with the five columns. Returns
+    (frequencies, Δχ², S per trial of the base when ``gram5`` is None — S₅ for the
+    five-parameter base — else None).
     """
     t = data["t"]
     blk = min(block, n_uniform)
     nb = -(-n_uniform // blk)
-    inner = _TWO_PI * dnu * jnp.arange(blk)[:, None] * t[None, :]
-    c_in, s_in = jnp.cos(inner), jnp.sin(inner)
-
-    def one_block(j):
-        a = _TWO_PI * (nu0 + j * blk * dnu) * t
-        ca, sa = jnp.cos(a)[None, :], jnp.sin(a)[None, :]
-        return _added_dchi2(base, ca * c_in - sa * s_in, sa * c_in + ca * s_in)
-
-    p_uni = jax.lax.map(one_block, jnp.arange(nb)).reshape(-1)[:n_uniform]
-    nu_uni = nu0 + dnu * jnp.arange(n_uniform)
-    if not tail:
-        return nu_uni, p_uni
-    nu_tail = jnp.asarray(tail)
-    ph = _TWO_PI * nu_tail[:, None] * t[None, :]
-    p_tail = _added_dchi2(base, jnp.cos(ph), jnp.sin(ph))
-    return jnp.concatenate([nu_uni, nu_tail]), jnp.concatenate([p_uni, p_tail])
+    n_q = base.q.shape[1]
+    if gram5 is None:
+        mmat, n_rm = base.mmat, n_q
+    else:  # the held orbits' columns of Q (after the five astrometric ones) and r₀
+        n5 = N_ASTROMETRIC
+        mmat = jnp.concatenate([base.mmat[:, n5:n_q], base.mmat[:, n_q + n5:2 * n_q],
+                                base.mmat[:, 2 * n_q:]], axis=1)
+        n_rm = n_q - n5
+    a = _TWO_PI * (nu0 + blk * dnu * jnp.arange(nb))[:, None] * t[None, :]
+    b = _TWO_PI * dnu * jnp.arange(blk)[:, None] * t[None, :]
+    ca, sa, cb, sb = jnp.cos(a), jnp.sin(a), jnp.cos(b), jnp.sin(b)
+    mx, my = _trig_products(ca, sa, cb, sb, mmat)
+    if gram5 is None:  # the doubled phases: cos 2θ = 2 cos²θ − 1, sin 2θ = 2 sin θ cos θ
+        c2, s2 = _trig_products(2.0 * ca * ca - 1.0, 2.0 * sa * ca, 2.0 * cb * cb - 1.0,
+                                2.0 * sb * cb, base.wpsi)
+        half = 0.5 * jnp.sum(base.wpsi, axis=0)
+        s_uni = _gram_entries(half + 0.5 * c2, 0.5 * s2, half - 0.5 * c2)
+    else:
+        s_uni = gram5.uniform
+    s_uni, power = _schur_dchi2(s_uni, mx, my, n_rm)
+    nu = nu0 + dnu * jnp.arange(n_uniform)
+    power = power[:n_uniform]
+    s_tail = jnp.zeros((0, len(_PAIRS)))
+    if tail:
+        nu_tail = jnp.asarray(tail)
+        ph = _TWO_PI * nu_tail[:, None] * t[None, :]
+        x, y = jnp.cos(ph), jnp.sin(ph)
+        s_tail = _gram(x, y, base.wpsi) if gram5 is None else gram5.tail
+        s_tail, p_tail = _schur_dchi2(s_tail, x @ mmat, y @ mmat, n_rm)
+        nu, power = jnp.concatenate([nu, nu_tail]), jnp.concatenate([power, p_tail])
+    return nu, power, (_Gram5(s_uni, s_tail) if gram5 is None else None)
 
 
 def _peaks(nu, power, allowed, n):
@@ -356,9 +440,16 @@ def _peaks(nu, power, allowed, n):
     left = jnp.concatenate([jnp.array([-jnp.inf]), pw[:-1]])
     right = jnp.concatenate([pw[1:], jnp.array([-jnp.inf])])
     loc = (pw > left) & (pw >= right) & jnp.isfinite(pw)  # a plateau counts once
-    vals, idx = jax.lax.top_k(jnp.where(loc, pw, -jnp.inf), n)
-    idx = jnp.where(jnp.isfinite(vals), idx, jnp.argmax(pw))
-    return order[idx]
+    # the n highest by n argmax passes: lax.top_k sorts all trials, which on a CPU costs more
+    # than the periodogram's products (ties go to the lower index either way)
+    cand = jnp.where(loc, pw, -jnp.inf)
+    slots = jnp.arange(cand.shape[0])
+    idx = []
+    for _ in range(n):
+        i = jnp.argmax(cand)
+        idx.append(jnp.where(jnp.isfinite(cand[i]), i, jnp.argmax(pw)))
+        cand = jnp.where(slots == i, -jnp.inf, cand)
+    return order[jnp.stack(idx)]
 
 
 def _valid(us, lo, hi, config):
@@ -436,20 +527,21 @@ def _levenberg_marquardt(data, u0, n_orb, lo, hi, config):
     return v, chi2
 
 
-def _search_orbit(data, fixed_us, grid, lo, hi, config, n_cand):
+def _search_orbit(data, fixed_us, grid, lo, hi, config, n_cand, gram5=None):
     """Add one orbit to the model of ``fixed_us``: search, scan, refine all.
 
     ``n_cand`` periodogram peaks are scanned and refined. Returns (us, χ², periods of the
     ``max(n_cand, n_pair_peaks)`` highest peaks, every refined candidate (n_cand, 3 × orbits)
-    and its χ²).
+    and its χ², and the periodogram's S₅ when ``fixed_us`` is empty). A search with held
+    orbits takes that S₅ as ``gram5`` (:func:`_periodogram`).
 
     With an orbit already in the model, trial periods within a factor ``planet_min_ratio`` of
     its period are excluded (a circumbinary orbit lies outside ~2 P_bin; the first orbit found
     may be either the binary or the planet).
     """
     base = _base(data, fixed_us, linearize=config.linearize_held)
-    nu, power = _periodogram(data, base, grid.nu0, grid.dnu, grid.n_uniform, grid.tail,
-                             config.block)
+    nu, power, gram = _periodogram(data, base, grid.nu0, grid.dnu, grid.n_uniform, grid.tail,
+                                   config.block, gram5)
     periods = 1.0 / nu
 
     def period_allowed(p):
@@ -498,7 +590,8 @@ def _search_orbit(data, fixed_us, grid, lo, hi, config, n_cand):
     chis = jnp.where(jnp.isfinite(chis), chis, jnp.inf)
     best = jnp.argmin(chis)
     v = vs[best]
-    return [v[3 * j: 3 * j + 3] for j in range(n_orb)], chis[best], periods[idx_all], vs, chis
+    return ([v[3 * j: 3 * j + 3] for j in range(n_orb)], chis[best], periods[idx_all], vs, chis,
+            gram)
 
 
 def _second_starts(cands, chis, n):
@@ -554,15 +647,15 @@ def _cascade_one(t, psi, f, w, wt, is_binary, grid, config):
     data = {"t": t, "psi": psi, "f": f, "w": w, "sw": jnp.sqrt(wt)}
     lo, hi = config.p_min_day, 1.0 / grid.nu0
     five = _model_fit(data, [])
-    us1, _, peaks1, cands1, chis1 = _search_orbit(data, [], grid, lo, hi, config,
-                                                  config.n_candidates)
+    us1, _, peaks1, cands1, chis1, gram5 = _search_orbit(data, [], grid, lo, hi, config,
+                                                         config.n_candidates)
     one = _model_fit(data, us1)
     # the second orbit, searched with each of n_second_starts distinct one-orbit solutions
     # held: with two strong signals the best one-orbit fit can be an alias of the scanning law
     # that fits parts of both, and a runner-up the true period of one of them
     starts = _second_starts(cands1, chis1, config.n_second_starts)
-    us2s, chi2s, _, _, _ = jax.vmap(lambda u: _search_orbit(
-        data, [u], grid, lo, hi, config, config.n_candidates_second))(starts)
+    us2s, chi2s, _, _, _, _ = jax.vmap(lambda u: _search_orbit(
+        data, [u], grid, lo, hi, config, config.n_candidates_second, gram5))(starts)
     k = jnp.argmin(chi2s)
     us2, chi2_2 = [u[k] for u in us2s], chi2s[k]
     if config.n_pair_peaks >= 2:
@@ -614,16 +707,16 @@ def padded_length(n: int) -> int:
 def chunk_plan(n_obs, chunk: int, width: int, *, bucket: bool = True) -> list:
     """How :func:`fit_cascade` cuts systems with ``n_obs`` transits into chunks of ``chunk``:
     a list of (system indices, padded width). With ``bucket`` the systems are taken in order of
-    n_obs and each chunk's width is the :func:`padded_length` of its longest (at most
-    ``width``), so only the last chunk is part-filled; otherwise in input order, all at
-    ``width``."""
+    n_obs and each chunk's width is the :func:`padded_length` of its longest — also when that
+    exceeds the rows' ``width``, so that every call compiles the same few widths, not one per
+    batch's longest system —, so only the last chunk is part-filled; otherwise in input order,
+    all at ``width``."""
     n_obs = np.asarray(n_obs)
     by_length = np.argsort(n_obs, kind="stable") if bucket else np.arange(n_obs.size)
     plan = []
     for s0 in range(0, n_obs.size, chunk):
         sel = by_length[s0:s0 + chunk]
-        plan.append((sel, min(padded_length(int(n_obs[sel].max())), width) if bucket
-                     else int(width)))
+        plan.append((sel, padded_length(int(n_obs[sel].max())) if bucket else int(width)))
     return plan
 
 
@@ -640,9 +733,10 @@ def fit_cascade(t_day, psi, parallax_factor, w_mas, sigma_mas, mask=None, *, is_
 
     Systems are fitted ``chunk_size`` at a time, one compilation per chunk shape. With
     ``bucket`` the systems are taken in order of their number of transits and each chunk is
-    padded only to :func:`padded_length` of its longest system (otherwise all to n_max), so
-    that only the last chunk is part-filled (with copies of its last system) and a chunk of
-    short systems is not padded to the longest of the call. ``progress`` shows a bar (tqdm).
+    padded to :func:`padded_length` of its longest system (otherwise all to n_max), so that
+    only the last chunk is part-filled (with copies of its last system), a chunk of short
+    systems is not padded to the longest of the call, and the compiled widths are the same in
+    every call. ``progress`` shows a bar (tqdm).
     Returns a :class:`CascadeResult` of NumPy arrays in the input order.
     """
     config = FitConfig() if config is None else config
@@ -673,6 +767,9 @@ def fit_cascade(t_day, psi, parallax_factor, w_mas, sigma_mas, mask=None, *, is_
     grid = frequency_grid(span_day, config)
     chunk = max(1, min(int(chunk_size), n_sys))
     jobs = chunk_plan(n_obs, chunk, t.shape[1], bucket=bucket)
+    extra = max(w for _, w in jobs) - t.shape[1]
+    if extra > 0:  # room for the widest chunk's padding (weight 0)
+        t, ps, f, w, wt = (np.pad(a, ((0, 0), (0, extra))) for a in (t, ps, f, w, wt))
     it = jobs
     if progress:
         from tqdm.auto import tqdm
