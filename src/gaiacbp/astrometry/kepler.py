@@ -99,7 +99,7 @@ def eccentric_anomaly(mean_anomaly, ecc):
     return _solve(mean_anomaly, ecc)[0]
 
 
-def _tangent_e(m, e, sin_e, cos_e, tangents):
+def _tangent_e(e, sin_e, cos_e, tangents):
     """dE = (dM + sin E de) / (1 − e cos E), broadcast to E's shape."""
     dm, de = tangents
     e_b = jnp.broadcast_to(as_float(e), sin_e.shape)
@@ -112,7 +112,7 @@ def _tangent_e(m, e, sin_e, cos_e, tangents):
 def _eccentric_anomaly_jvp(primals, tangents):
     m, e = primals
     E = eccentric_anomaly(m, e)
-    return E, _tangent_e(m, e, jnp.sin(E), jnp.cos(E), tangents)
+    return E, _tangent_e(e, jnp.sin(E), jnp.cos(E), tangents)
 
 
 @jax.custom_jvp
@@ -126,8 +126,8 @@ def _sin_cos_e(mean_anomaly, ecc):
 def _sin_cos_e_jvp(primals, tangents):
     m, e = primals
     sin_e, cos_e = _sin_cos_e(m, e)
-    de = _tangent_e(m, e, sin_e, cos_e, tangents)
-    return (sin_e, cos_e), (cos_e * de, -sin_e * de)
+    d_anom = _tangent_e(e, sin_e, cos_e, tangents)
+    return (sin_e, cos_e), (cos_e * d_anom, -sin_e * d_anom)
 
 
 def orbit_xy(mean_anomaly, ecc):
