@@ -351,8 +351,8 @@ def test_periodogram_peaks_at_the_injected_period_and_matches_refits():
 
 def test_held_orbit_periodogram_from_the_shared_five_parameter_gram_equals_refits():
     # a search with a held (linearised) orbit reuses the five-parameter search's S₅ and removes
-    # only its own further basis columns: the same Δχ² as computing S from scratch, and as
-    # NumPy refits of the full design
+    # only its own further basis columns: the same Δχ² as computing S from scratch, and as the
+    # direct Schur complement (checked against NumPy refits by the tests above)
     t, psi, f, w, sigma = toy()
     w = w + 0.4 * np.cos(psi + 2 * np.pi * t / 410.0)  # a second signal for the held orbit
     data = {"t": jnp.asarray(t), "psi": jnp.asarray(psi), "f": jnp.asarray(f),
