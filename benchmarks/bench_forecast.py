@@ -102,7 +102,7 @@ def bench_survey(n: int, repeats: int, seed: int = 0) -> list[dict]:
     dist = draw_distances(k_d, model.forecast.r_max_pc, n)
     sig = survey_sigma_m(bins["abs_g"] + distance_modulus(dist), bins["vi"], g)
     survey = Survey(m_bin=bins["m1"] + bins["m2"], p_bin=bins["p_bin"], distance=dist,
-                    sigma_m=sig, n_meas=jnp.full(n, float(g.n_meas)))
+                    sigma_m_uas=sig, n_meas=jnp.full(n, float(g.n_meas)))
     survey = block(survey)
     del bins
     t_draw = time.perf_counter() - t0

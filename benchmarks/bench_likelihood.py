@@ -106,8 +106,8 @@ def _inference_model(overrides=()):
 
 def _detection_pool(model):
     """Detections of one 200-pc mock at η = MOCK_ETA and their hosts' survey columns."""
+    from gaiacbp.config import fiducial_params
     from gaiacbp.inference.catalogue import detection_columns, survey_columns
-    from gaiacbp.inference.likelihood import fiducial_params
     from gaiacbp.inference.mock import draw_mock
 
     mock = draw_mock(model, jax.random.key(0),
@@ -121,7 +121,7 @@ def _rehosted_data(n_survey: int, n_det: int, model, pool):
     """A survey of ``n_survey`` binaries whose first ``n_det`` rows are the pool's hosts, and
     the prepared likelihood data (``prepare_data``) with the pool's first ``n_det`` detections.
     Returns (data, seconds to draw the survey, seconds of ``prepare_data``)."""
-    from gaiacbp.inference.likelihood import prepare_data
+    from gaiacbp.inference.data import prepare_data
     from gaiacbp.inference.mock import draw_survey, survey_of
 
     s_pool, d_pool, h_pool = pool
@@ -152,7 +152,9 @@ def _rehosted_data(n_survey: int, n_det: int, model, pool):
 def bench_likelihood(n_survey: int, n_det: int, repeats: int, sweep: str) -> list[dict]:
     import jax.numpy as jnp
 
-    from gaiacbp.inference.likelihood import fiducial_params, fixed_population, log_likelihood
+    from gaiacbp.config import fiducial_params
+    from gaiacbp.inference.data import fixed_population
+    from gaiacbp.inference.likelihood import log_likelihood
 
     base = rss_mb()
     model = _inference_model(["mock.r_max_pc=200"])
@@ -202,8 +204,9 @@ def _timed_phase(fn, phases: dict, name: str, clock: "_CompileClock"):
 
 def bench_fit(draws: tuple[int, int] | None, seed: int = 0) -> list[dict]:
     import gaiacbp.inference.fit as fit_module
+    from gaiacbp.inference.catalogue import write_mock
     from gaiacbp.inference.fit import fit_catalogue, health_warnings, summarize
-    from gaiacbp.inference.mock import draw_mock, write_mock
+    from gaiacbp.inference.mock import draw_mock
     from gaiacbp.inference.sampler import NutsSampler
 
     base = rss_mb()

@@ -42,9 +42,11 @@ import numpy as np  # noqa: E402
 from _harness import machine_info, write_json  # noqa: E402
 
 from gaiacbp.astrometry import posterior as post_mod  # noqa: E402
+from gaiacbp.astrometry.epochs import EpochBatch  # noqa: E402
 from gaiacbp.astrometry.fitting import fit_cascade  # noqa: E402
 from gaiacbp.astrometry.model import reflex_semimajor_axis_mas, system_orbits  # noqa: E402
 from gaiacbp.astrometry.simulate import draw_systems, simulate_along_scan  # noqa: E402
+from gaiacbp.inference.catalogue import _normal_sigma_deg  # noqa: E402
 from gaiacbp.population.inclination import orbit_normal  # noqa: E402
 
 RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
@@ -128,7 +130,7 @@ def draw_injections(seed: int, n: int, *, sampling: str, single_fraction: float,
              "node_bin": np.asarray(orb.binary.node), "p_bin": np.asarray(s.p_bin),
              "phi": np.arccos(np.clip(np.sum(nb * npl, -1), -1, 1)), "snr": target,
              "n_obs": n_obs, "is_binary": is_bin, "m_bin": m_bin}
-    data = post_mod.EpochData(t, psi, f, np.asarray(sim.w), np.asarray(sim.sigma), mask)
+    data = EpochBatch(t, psi, f, np.asarray(sim.w), np.asarray(sim.sigma), mask)
     return data, truth
 
 
@@ -214,7 +216,7 @@ def errors_vs_snr(post, truth, rows):
     inc_r, node_r = (np.take_along_axis(x, idx, 1) for x in (inc, node))
     errs = {"mass_frac": weighted_sd(m, lw) / med_m, "period_frac": weighted_sd(p, lw) / med_p,
             "inc_deg": np.rad2deg(weighted_sd(inc, lw)),
-            "normal_deg": post_mod._normal_sigma_deg(inc_r, node_r)}
+            "normal_deg": _normal_sigma_deg(inc_r, node_r)}
     isb = truth["is_binary"][rows]
     if np.any(isb):
         t_sub = {k: v[rows] for k, v in truth.items()}
@@ -366,7 +368,7 @@ def main(argv=None):
         n_n = min(args.nuts, args.n)
         if "nuts" not in stages or stages["nuts"].mass_mj.shape[0] != n_n:
             t0 = time.perf_counter()
-            sub = post_mod.EpochData(*(np.asarray(a)[:n_n] for a in data))
+            sub = EpochBatch(*(np.asarray(a)[:n_n] for a in data))
             res_sub = jax.tree_util.tree_map(lambda x: np.asarray(x)[:n_n], res)
             nuts = post_mod.nuts_posterior(sub, res_sub, is_binary=isb[:n_n],
                                            m_bin=truth["m_bin"][:n_n],

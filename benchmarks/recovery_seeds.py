@@ -28,8 +28,9 @@ from _harness import machine_info, write_json  # noqa: E402
 from scipy import stats  # noqa: E402
 
 from gaiacbp.config import load_model, models_dir  # noqa: E402
+from gaiacbp.inference.catalogue import write_mock  # noqa: E402
 from gaiacbp.inference.fit import fit_catalogue, summarize  # noqa: E402
-from gaiacbp.inference.mock import draw_mock, write_mock  # noqa: E402
+from gaiacbp.inference.mock import draw_mock  # noqa: E402
 
 
 def one_seed(model, seed: int, folder: Path) -> dict:

@@ -10,13 +10,10 @@ from pathlib import Path
 import pytest
 
 from gaiacbp.config import (
-    MEMORY_FRACTION,
     SCHEMA,
     ConfigError,
-    check_memory,
     default_model_path,
     load_model,
-    machine_memory_bytes,
     models_dir,
     parse_override,
 )
@@ -264,19 +261,3 @@ def test_bad_override_value_names_the_override():
     assert str(default_model_path()) not in str(exc.value)
 
 
-# --- the memory guard -------------------------------------------------------------------------
-
-def test_machine_memory_is_known():
-    """Physical memory (or the container's limit) is found on Linux, and is plausible."""
-    total = machine_memory_bytes()
-    assert total is not None and 2**28 < total < 2**50
-
-
-def test_check_memory_threshold():
-    total = machine_memory_bytes()
-    check_memory(0.9 * MEMORY_FRACTION * total, "the work", "section.key = 1")  # passes
-    with pytest.raises(ConfigError) as exc:
-        check_memory(1.1 * MEMORY_FRACTION * total, "the work would draw 5 things",
-                     "section.key = 2")
-    assert_one_line_error(exc.value, "section.key = 2", "the work would draw 5 things",
-                          "of memory", "this machine's")

@@ -136,3 +136,63 @@ def test_walker_sees_relative_and_nested_imports(tmp_path):
     known = {"gaiacbp.physics.x", "gaiacbp.inference.fit", "gaiacbp.physics.x.y"}
     name = "gaiacbp.physics.m"
     assert imported_modules(name, src, known) == known
+
+
+# --- room sizes, tests that mirror the package, no file opened in the numerical stages -------
+
+MAX_MODULE_LINES = 600
+MAX_FUNCTION_LINES = 80  # of code: a function's docstring (its numpydoc sections) not counted
+# the modules of yields, inference and astrometry that may open a file: the readers and writers
+# of the package's formats (io, below them, is the other) and the campaign driver
+FILE_MODULES = {"gaiacbp.astrometry.epochs", "gaiacbp.inference.catalogue"}
+OPENS_FILES = ("open", "read_text", "write_text", "read_bytes", "write_bytes", "read_table",
+               "write_table", "read", "write", "to_netcdf", "savefig", "load", "save")
+
+
+def _code_lines(fn: ast.FunctionDef) -> int:
+    doc = fn.body[0] if (fn.body and isinstance(fn.body[0], ast.Expr)
+                         and isinstance(fn.body[0].value, ast.Constant)
+                         and isinstance(fn.body[0].value.value, str)) else None
+    n = fn.end_lineno - fn.lineno + 1
+    return n - (doc.end_lineno - doc.lineno + 1 if doc else 0)
+
+
+def test_rooms_are_small():
+    big = {name: n for name, p in modules().items()
+           if (n := len(p.read_text().splitlines())) > MAX_MODULE_LINES}
+    assert not big, f"modules over {MAX_MODULE_LINES} lines: {big}"
+    long = {f"{name}:{node.name}": _code_lines(node) for name, p in modules().items()
+            for node in ast.walk(ast.parse(p.read_text()))
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef)
+            and _code_lines(node) > MAX_FUNCTION_LINES}
+    assert not long, f"functions over {MAX_FUNCTION_LINES} lines of code: {long}"
+
+
+def test_numerical_stages_open_no_file():
+    """yields, inference and astrometry read and write files only in their readers and
+    writers."""
+    found = []
+    for name, p in modules().items():
+        if name.split(".")[1:2] not in (["yields"], ["inference"], ["astrometry"]) or (
+                name in FILE_MODULES):
+            continue
+        for node in ast.walk(ast.parse(p.read_text())):
+            if isinstance(node, ast.Call):
+                f = node.func
+                called = f.attr if isinstance(f, ast.Attribute) else getattr(f, "id", "")
+                if called in OPENS_FILES and not (isinstance(f, ast.Attribute)
+                                                  and called in ("read", "write", "load", "save")
+                                                  and getattr(f.value, "id", "") in ("np",)):
+                    found.append(f"{name}:{node.lineno} {called}()")
+    assert not found, found
+
+
+def test_tests_mirror_the_package():
+    """Every test module of a stage lives in tests/<stage>/, and every such folder is a stage."""
+    tests = PACKAGE.parents[1] / "tests"
+    stages = {p.name for p in PACKAGE.iterdir() if p.is_dir() and (p / "__init__.py").exists()}
+    folders = {p.name for p in tests.iterdir() if p.is_dir() and p.name != "data"
+               and not p.name.startswith((".", "__"))}
+    assert folders <= stages, folders - stages
+    top = {p.stem for p in tests.glob("test_*.py")}
+    assert not top & {f"test_{s}" for s in stages}, "stage tests belong in tests/<stage>/"

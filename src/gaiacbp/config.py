@@ -1,10 +1,10 @@
 """Model files (TOML) → a typed, validated configuration.
 
 A model file has the sections ``[binaries]``, ``[planets]``, ``[gaia]``, ``[forecast]`` (and
-``[priors]`` for inference, see :mod:`gaiacbp.likelihood`); every assumption of the forward model
-is a named setting (:data:`SCHEMA`). A file may say ``extends = "other.toml"`` (relative to
-itself) and then gives only what differs. ``--set section.key=value`` overrides apply last.
-Every error is a :class:`ConfigError` whose one-line message names the file, the key and what
+``[priors]`` for inference, see :mod:`gaiacbp.inference.likelihood`); every assumption of the
+forward model is a named setting (:data:`SCHEMA`). A file may say ``extends = "other.toml"``
+(relative to itself) and then gives only what differs. ``--set section.key=value`` overrides apply
+last. Every error is a :class:`ConfigError` whose one-line message names the file, the key and what
 was expected; an unknown key suggests the nearest valid one.
 """
 
@@ -15,6 +15,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from gaiacbp.io import PdetTable, read_pdet_table
+from gaiacbp.physics.orbits import SNR_THRESHOLD
 from gaiacbp.physics.precision import MISSIONS, PRECISION_MODELS, get_mission, scaled_n_meas
 from gaiacbp.population.binaries import BinaryPopulation
 from gaiacbp.population.massfunction import MassFunction
@@ -81,7 +83,7 @@ SCHEMA: dict[str, dict[str, Setting]] = {
         "precision": Setting(str, "paper2015", "|".join(PRECISION_MODELS)),
         "colour_term": Setting(bool, True),
         "precision_scale": Setting(float, 1.0, "pos"),
-        "snr_threshold": Setting(float, 20.0, "pos"),
+        "snr_threshold": Setting(float, SNR_THRESHOLD, "pos"),
         # "step": S/N ≥ snr_threshold and P_p ≤ T (the paper); "injection_recovery": P_det from
         # the table at pdet_table (gaiacbp pdet build; a path relative to the model file)
         "detection": Setting(str, "step", "step|injection_recovery"),
@@ -296,6 +298,7 @@ class GaiaConfig:
     snr_threshold: float
     detection: str = "step"  # or "injection_recovery" (P_det from pdet_table)
     pdet_table: str | None = None  # absolute path of the P_det table
+    pdet: PdetTable | None = None  # its contents (read by load_model for injection_recovery)
 
     @property
     def duration_day(self) -> float:
@@ -453,9 +456,11 @@ def build(flat: dict[str, Any], where: str, meta: dict | None = None) -> ModelCo
         n_meas = scaled_n_meas(duration)
     else:
         n_meas = mission.n_meas
+    pdet_path = _pdet_path(g, at("gaia.pdet_table"))
+    pdet = (read_pdet_table(pdet_path, duration_day=duration * 365.25)
+            if g["detection"] == "injection_recovery" else None)
     gaia = GaiaConfig(g["mission"], duration, n_meas, g["precision"], g["colour_term"],
-                      g["precision_scale"], g["snr_threshold"], g["detection"],
-                      _pdet_path(g, at("gaia.pdet_table")))
+                      g["precision_scale"], g["snr_threshold"], g["detection"], pdet_path, pdet)
     if g["detection"] == "injection_recovery" and p["period_ratio_law"] != "fixed":
         raise ConfigError(f"{at('gaia.detection')}: gaia.detection = \"injection_recovery\" "
                           "is built for the fixed period ratio; with planets.period_ratio_law "
@@ -518,57 +523,25 @@ def default_model_path() -> Path:
     return models_dir() / "sahlmann2015.toml"
 
 
-# --- memory guard --------------------------------------------------------------------------
+# --- the model's hyperparameters -----------------------------------------------------------
 
-MEMORY_FRACTION: float = 0.5  # refuse work estimated to need more than this of the memory
-
-
-def machine_memory_bytes() -> int | None:
-    """This machine's memory [bytes]: physical memory (``os.sysconf``, else ``/proc/meminfo``),
-    or the control group's limit (containers) where that is lower; None if unknown."""
-    import os
-
-    sizes = []
-    try:
-        sizes.append(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
-    except (AttributeError, OSError, ValueError):
-        try:
-            for line in Path("/proc/meminfo").read_text().splitlines():
-                if line.startswith("MemTotal:"):
-                    sizes.append(int(line.split()[1]) * 1024)
-        except (OSError, ValueError, IndexError):
-            pass
-    for limit in ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"):
-        try:
-            sizes.append(int(Path(limit).read_text().strip()))  # "max": no limit
-        except (OSError, ValueError):
-            pass
-    sizes = [x for x in sizes if x > 0]
-    return min(sizes) if sizes else None
+def model_hyperparameters(model: ModelConfig) -> tuple[str, ...]:
+    """The hyperparameters of ``model``: η, a, M_max, σ_Φ, and γ (``period_ratio_slope``) when
+    the period ratio is a population distribution."""
+    return HYPERPARAMETERS if model.planets.has_period_law else BASE_HYPERPARAMETERS
 
 
-def _bytes_text(n: float) -> str:
-    for unit, scale in (("PiB", 2**50), ("TiB", 2**40), ("GiB", 2**30), ("MiB", 2**20)):
-        if n >= scale:
-            return f"{n / scale:.3g} {unit}"
-    return f"{n / 2**10:.3g} kiB"
-
-
-def check_memory(n_bytes: float, what: str, setting: str) -> None:
-    """Refuse work estimated to need ``n_bytes`` when that exceeds :data:`MEMORY_FRACTION` of
-    :func:`machine_memory_bytes`, with a one-line :class:`ConfigError` naming the ``setting``
-    responsible (e.g. ``"forecast.r_max_pc = 1e+09"``) and ``what`` it would draw."""
-    total = machine_memory_bytes()
-    if total is None or n_bytes <= MEMORY_FRACTION * total:
-        return
-    raise ConfigError(
-        f"{setting}: {what}, ~{_bytes_text(n_bytes)} of memory, more than "
-        f"{MEMORY_FRACTION:.0%} of this machine's {_bytes_text(total)}; choose a smaller value"
-    )
+def fiducial_params(model: ModelConfig) -> dict[str, float]:
+    """The hyperparameters of the model file's forward model (the paper's fiducial point)."""
+    p = model.planets
+    out = {"eta": p.occurrence, "mass_slope": p.mass_slope, "mass_max_mj": p.mass_max_mj,
+           "sigma_phi_deg": p.sigma_phi_deg}
+    if p.has_period_law:
+        out["period_ratio_slope"] = p.period_ratio_slope
+    return out
 
 
 __all__ = [
-    "MEMORY_FRACTION",
     "SCHEMA",
     "ConfigError",
     "ForecastConfig",
@@ -580,10 +553,10 @@ __all__ = [
     "PlanetConfig",
     "SamplerConfig",
     "build",
-    "check_memory",
     "default_model_path",
+    "fiducial_params",
     "load_model",
-    "machine_memory_bytes",
+    "model_hyperparameters",
     "models_dir",
     "parse_override",
 ]

@@ -14,10 +14,12 @@ stays cheap.
 from __future__ import annotations
 
 import csv
+import math
+import os
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -246,15 +248,156 @@ def dumps_json(obj, **kwargs) -> str:
     return json.dumps(jsonable(obj), allow_nan=False, **kwargs)
 
 
+# --- the paper's Table 1 (package data) -----------------------------------------------------
+
+REFERENCE_TABLE = "sahlmann2015_table1.csv"  # package data: gaiacbp/data/
+
+
+def read_reference_table(path: str | Path | None = None):
+    """The paper's Table 1 as an astropy Table: per 5-pc shell ``shell_in_pc``,
+    ``shell_out_pc``, ``n_star``, ``n_bin_acc``, ``n_planet``, ``r_det_mean``, ``n_detected``.
+
+    By default the copy shipped with the package (``gaiacbp/data/sahlmann2015_table1.csv``,
+    Sahlmann, Triaud & Martin 2015, MNRAS 447, 287, Table 1); ``path`` reads another file of
+    the same columns.
+    """
+    from importlib.resources import as_file, files
+
+    from astropy.table import Table
+
+    if path is not None:
+        return Table.read(str(path), format="ascii.csv", comment="#")
+    with as_file(files("gaiacbp").joinpath("data", REFERENCE_TABLE)) as packaged:
+        return Table.read(str(packaged), format="ascii.csv", comment="#")
+
+
+# --- the P_det table of gaiacbp pdet build ------------------------------------------------------
+
+PDET_TABLE_KIND = "gaiacbp P_det table"  # the meta ``kind`` of a P_det table
+
+
+class PdetTable(NamedTuple):
+    """A P_det table of ``gaiacbp pdet build`` as read, in hashable form (tuples of floats), so
+    that a loaded model (:class:`gaiacbp.config.ModelConfig`) can hold it:
+    :func:`gaiacbp.yields.pdet.table_detection` makes it the detection model."""
+
+    snr: tuple[float, ...]  # S/N levels, ascending
+    period_over_t: tuple[float, ...]  # x = P_p/T nodes, ascending
+    p_det: tuple[tuple[float, ...], ...]  # P_det [x node][S/N level]
+    x_max: float  # P_det = 0 above this P_p/T
+    duration_day: float  # the mission length T the table was built for [d]
+
+
+def read_pdet_table(path: str | Path, *, duration_day: float | None = None) -> PdetTable:
+    """Read a table of ``gaiacbp pdet build`` (ECSV; columns ``period_over_T``, ``snr``,
+    ``p_det`` on a full grid, meta ``kind``, ``x_max``, ``duration_day``).
+
+    Parameters
+    ----------
+    path : str or Path
+        The table.
+    duration_day : float, optional
+        The model's mission length T [d]; when given, it must match the table's.
+
+    Returns
+    -------
+    PdetTable
+
+    Raises
+    ------
+    InputError
+        One line, for a file that is not such a table, an incomplete grid, P_det outside [0, 1]
+        or decreasing with S/N, or a mission length other than ``duration_day``.
+    """
+    t = read_table(path)
+    if t.meta.get("kind") != PDET_TABLE_KIND or not {"period_over_T", "snr", "p_det"} <= set(
+            t.colnames):
+        raise InputError(f"{path}: not a P_det table of gaiacbp pdet build (columns "
+                         "period_over_T, snr, p_det and meta kind)")
+    x = np.unique(np.asarray(t["period_over_T"], float))
+    s = np.unique(np.asarray(t["snr"], float))
+    if len(t) != x.size * s.size:
+        raise InputError(f"{path}: {len(t)} rows is not a full grid of {x.size} x nodes × "
+                         f"{s.size} S/N levels")
+    order = np.lexsort((np.asarray(t["snr"]), np.asarray(t["period_over_T"])))
+    prob = np.asarray(t["p_det"], float)[order].reshape(x.size, s.size)
+    if np.any((prob < 0) | (prob > 1)) or not np.all(np.isfinite(prob)):
+        raise InputError(f"{path}: p_det must lie in [0, 1]")
+    if np.any(np.diff(prob, axis=1) < 0):
+        raise InputError(f"{path}: p_det must not decrease with S/N (the mocks draw detected "
+                         "planets level by level)")
+    t_day = float(t.meta["duration_day"])
+    if duration_day is not None and not math.isclose(t_day, duration_day, rel_tol=1e-6):
+        raise InputError(f"{path}: built for a mission of {t_day:.1f} d "
+                         f"({t.meta.get('mission')}), the model's is {duration_day:.1f} d")
+    return PdetTable(tuple(s.tolist()), tuple(x.tolist()), tuple(map(tuple, prob.tolist())),
+                     float(t.meta["x_max"]), t_day)
+
+
+# --- the memory guard ------------------------------------------------------------------------
+
+MEMORY_FRACTION: float = 0.5  # refuse work estimated to need more than this of the memory
+
+
+def machine_memory_bytes() -> int | None:
+    """This machine's memory [bytes]: physical memory (``os.sysconf``, else ``/proc/meminfo``),
+    or the control group's limit (containers) where that is lower; None if unknown."""
+    sizes = []
+    try:
+        sizes.append(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, OSError, ValueError):
+        try:
+            for line in Path("/proc/meminfo").read_text().splitlines():
+                if line.startswith("MemTotal:"):
+                    sizes.append(int(line.split()[1]) * 1024)
+        except (OSError, ValueError, IndexError):
+            pass
+    for limit in ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"):
+        try:
+            sizes.append(int(Path(limit).read_text().strip()))  # "max": no limit
+        except (OSError, ValueError):
+            pass
+    sizes = [x for x in sizes if x > 0]
+    return min(sizes) if sizes else None
+
+
+def _bytes_text(n: float) -> str:
+    for unit, scale in (("PiB", 2**50), ("TiB", 2**40), ("GiB", 2**30), ("MiB", 2**20)):
+        if n >= scale:
+            return f"{n / scale:.3g} {unit}"
+    return f"{n / 2**10:.3g} kiB"
+
+
+def check_memory(n_bytes: float, what: str, setting: str) -> None:
+    """Refuse work estimated to need ``n_bytes`` when that exceeds :data:`MEMORY_FRACTION` of
+    :func:`machine_memory_bytes`, with a one-line :class:`InputError` naming the ``setting``
+    responsible (e.g. ``"forecast.r_max_pc = 1e+09"``) and ``what`` it would draw."""
+    total = machine_memory_bytes()
+    if total is None or n_bytes <= MEMORY_FRACTION * total:
+        return
+    raise InputError(
+        f"{setting}: {what}, ~{_bytes_text(n_bytes)} of memory, more than "
+        f"{MEMORY_FRACTION:.0%} of this machine's {_bytes_text(total)}; choose a smaller value"
+    )
+
+
 __all__ = [
     "Column",
     "InputError",
+    "MEMORY_FRACTION",
+    "PDET_TABLE_KIND",
+    "REFERENCE_TABLE",
+    "PdetTable",
+    "check_memory",
     "check_unique",
     "columns_from_table",
     "dumps_json",
     "int_column",
     "jsonable",
+    "machine_memory_bytes",
     "read_columns",
+    "read_pdet_table",
+    "read_reference_table",
     "read_table",
     "write_table",
 ]

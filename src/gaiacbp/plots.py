@@ -40,8 +40,8 @@ def save(fig, path):
 
 
 def plot_detection_limits(lim: dict, path, *, title="", planets=()):
-    """Detection-limit curves from :func:`gaiacbp.systems.detection_limits`; ``planets`` is a
-    sequence of (label, period [d], mass [M_J]) to mark."""
+    """Detection-limit curves from :func:`gaiacbp.physics.systems.detection_limits`; ``planets`` is
+    a sequence of (label, period [d], mass [M_J]) to mark."""
     fig, ax = subplots(figsize=(6.4, 4.6))
     for d, m in zip(lim["distance_pc"], lim["m_lim_mj"], strict=True):
         ax.loglog(lim["p_planet_day"], m, label=f"{d:g} pc")
@@ -193,7 +193,7 @@ def plot_pdet(det, path, *, step_snr: float = 20.0, title: str = ""):
 
 
 def plot_photocentre_track(track: dict, path, *, sigma_m_uas=None, title=""):
-    """Tracks from :func:`gaiacbp.orbits.photocentre_track`, with σ_m as an error bar."""
+    """Tracks from :func:`gaiacbp.physics.orbits.photocentre_track`, with σ_m as an error bar."""
     fig, ax = subplots(figsize=(5.5, 5.5))
     for name, style in (("binary", "-"), ("planet", "--"), ("total", "-")):
         x, y = (np.asarray(v) for v in track[name])

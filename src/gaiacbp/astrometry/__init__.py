@@ -64,9 +64,7 @@ from .model import (
     thiele_innes,
 )
 from .posterior import (
-    EpochData,
     PosteriorSamples,
-    detection_table,
     laplace_posterior,
     mutual_inclinations,
     nuts_posterior,
@@ -138,10 +136,8 @@ __all__: list[str] = [
     "trial_periods",
     # detection, posterior: source-by-source solutions, thresholds, epoch-level posteriors
     "SURVEY_FAP",
-    "EpochData",
     "PosteriorSamples",
     "Solution",
-    "detection_table",
     "laplace_posterior",
     "mutual_inclinations",
     "nuts_posterior",

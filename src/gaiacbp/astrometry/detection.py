@@ -1,5 +1,9 @@
 r"""Orbit solutions of epoch astrometry, source by source: what ``gaiacbp epochs fit`` reports.
 
+The solutions are records of numbers (:class:`Solution`, with :class:`Host`, :class:`Chi2`,
+:class:`DetectionThreshold`, :class:`AstrometricFit`, :class:`OrbitEstimate`); the command's
+wording, notes and JSON are built from them in :mod:`gaiacbp.cli.epochs`.
+
 For each source — its transits (t, ψ, f_AL, w, σ) and its host, masses M₁, M₂ [M☉] (M₂ = 0: a
 single star; unknown masses allowed) — :func:`solve_sources`
 
@@ -19,7 +23,8 @@ single star; unknown masses allowed) — :func:`solve_sources`
    200-pc survey) comes from the exponential tail of the nulls
    (:func:`.fitting.false_alarm_threshold`, tail fraction max(0.1, 12/n_null) so that at least
    12 nulls define the tail); detected ⇔ Δχ² > x.
-3. gives errors from the Laplace approximation (:func:`.posterior.laplace_posterior`) of the
+3. gives errors from the Laplace approximation
+   (:func:`gaiacbp.astrometry.posterior.laplace_posterior`) of the
    model reported — two orbits for a binary with a detected planet, one orbit otherwise (the
    binary's, or a single star's planet): standard deviations of the draws inside the prior's
    support (the fitting prior: uniform in ln P, e and φ₀, flat Thiele–Innes constants).
@@ -51,7 +56,7 @@ import numpy as np
 
 from gaiacbp.population.inclination import mutual_inclination_candidates
 
-from .epochs import Epochs
+from .epochs import EpochBatch, Epochs, pad_epochs, pad_rows
 from .fitting import (
     CascadeResult,
     FitConfig,
@@ -61,7 +66,7 @@ from .fitting import (
     padded_length,
 )
 from .model import design_matrix, planet_mass_from_reflex
-from .posterior import EpochData, laplace_posterior, mutual_inclinations
+from .posterior import laplace_posterior, mutual_inclinations
 
 CHUNK = 32  # systems per compiled cascade call
 MIN_WIDTH = 128  # transits per padded row at least (most DR4 sources have fewer)
@@ -80,23 +85,146 @@ SURVEY_FAP = 2.5e-6
 
 def snapped_span(span_day: float) -> float:
     """The span [d] the trial periods are built for: ``span_day`` rounded up to the next of
-    :data:`SPAN_LADDER_DAY`, beyond them to the next multiple of 1000 d."""
+    :data:`SPAN_LADDER_DAY`, beyond them to the next multiple of 1000 d.
+
+    Parameters
+    ----------
+    span_day : the data span [d].
+
+    Returns
+    -------
+    The snapped span [d], ≥ ``span_day``.
+    """
     for rung in SPAN_LADDER_DAY:
         if span_day <= rung:
             return rung
     return 1000.0 * float(np.ceil(span_day / 1000.0))
 
 
-class Solution(NamedTuple):
-    """One source's result: ``summary`` (JSON-ready dict, the keys of ``gaiacbp epochs fit``)
-    and the reported model for plotting: ``epochs`` (the source's valid transits), ``linear``
-    (5 + 4k) and ``orbits`` ((P, e, T_peri) per orbit) with their ``labels``."""
+# ----------------------------------------------------------------------------- records
 
-    summary: dict
+
+class Host(NamedTuple):
+    """A source's host: masses ``m1_msun``, ``m2_msun`` [M☉] as given (NaN: unknown),
+    ``is_binary`` (``m2`` > 0) and ``m_host_msun`` [M☉], the mass the planet orbits (M₁ + M₂ for
+    a binary, M₁ for a single star; NaN when unknown)."""
+
+    m1_msun: float
+    m2_msun: float
+    is_binary: bool
+    m_host_msun: float
+
+
+class Chi2(NamedTuple):
+    """χ² of the cascade's three models: ``five_param``, ``one_orbit``, ``two_orbits`` (the keys
+    of :data:`N_PARAMS`)."""
+
+    five_param: float
+    one_orbit: float
+    two_orbits: float
+
+
+class DetectionThreshold(NamedTuple):
+    """The Δχ² threshold a source's planet was tested against: ``value`` ± ``err`` (0 for a
+    fixed threshold), the false-alarm probability ``fap`` it was set at from ``n_null`` null
+    fits (a fixed threshold: ``fap`` None, ``n_null`` 0)."""
+
+    value: float
+    err: float
+    fap: float | None
+    n_null: int
+
+
+class AstrometricFit(NamedTuple):
+    """The reported model's ``parallax_mas`` ± ``parallax_err_mas`` [mas] (least-squares error)
+    and proper motions ``pmra_mas_yr`` (μα*), ``pmdec_mas_yr`` [mas/yr]."""
+
+    parallax_mas: float
+    parallax_err_mas: float
+    pmra_mas_yr: float
+    pmdec_mas_yr: float
+
+
+class OrbitEstimate(NamedTuple):
+    """One reported orbit: best-fit elements and their Laplace errors (standard deviations of
+    the draws inside the prior's support; NaN without them): ``period_day``,
+    ``period_err_day`` [d], ``ecc``, ``ecc_err``, ``a0_mas``, ``a0_err_mas`` [mas] (the
+    photocentre's semi-major axis), ``inc_deg``, ``inc_err_deg`` [deg] and ``node_deg`` [deg],
+    in [0, 180) (known modulo 180°)."""
+
+    period_day: float
+    period_err_day: float
+    ecc: float
+    ecc_err: float
+    a0_mas: float
+    a0_err_mas: float
+    inc_deg: float
+    inc_err_deg: float
+    node_deg: float
+
+
+class Solution(NamedTuple):
+    """One source's result (module docstring). Not fitted (fewer than :data:`MIN_TRANSITS`
+    valid transits): ``chi2``, ``reduced_chi2``, ``best_model``, ``delta_chi2*``,
+    ``threshold``, ``astrometry`` and ``hessian_ok`` None, ``detected`` False.
+
+    ``source_id``, ``n_transits`` (valid transits), ``host`` (:class:`Host`); ``chi2``
+    (:class:`Chi2`), ``best_model`` (a key of :data:`N_PARAMS`: the two-orbit model for a binary
+    with a detected planet, the one-orbit model for a binary or a detected single star's planet,
+    else the five-parameter model) and its ``reduced_chi2`` (χ²/(n − parameters));
+    ``delta_chi2_orbit`` (Δχ² of the first orbit) and ``delta_chi2`` (the planet's detection
+    statistic); ``threshold`` (:class:`DetectionThreshold`); ``detected`` (Δχ² > threshold);
+    ``astrometry`` (:class:`AstrometricFit`); ``binary`` (:class:`OrbitEstimate`, binaries only:
+    the two-orbit model's first orbit with a detected planet, the one-orbit model's orbit
+    without) and ``planet`` (:class:`OrbitEstimate`, detected planets only);
+    ``planet_mass_mj`` ± ``planet_mass_err_mj`` [M_J] (NaN: no planet, no host mass or a
+    parallax ≤ 0); ``phi_deg`` the
+    two candidate mutual inclinations [deg] in ascending order, ``phi_err_deg`` their Laplace
+    errors [deg] (binaries with a detected planet only); ``hessian_ok`` (the Hessian of the
+    Laplace errors was positive definite; None: no orbit, no errors); ``span_day`` the data span
+    [d] (NaN when not fitted). For plotting the reported model: ``epochs`` (the valid transits),
+    ``linear`` (5 + 4k: Δα*, Δδ, ϖ [mas], μα*, μδ [mas/yr], (A, B, F, G) [mas] per orbit) and
+    ``orbits`` ((P [d], e, T_peri [d from J2017.5]) per orbit) with their ``labels``.
+    """
+
+    source_id: int
+    n_transits: int
+    host: Host
+    chi2: Chi2 | None
+    reduced_chi2: float | None
+    best_model: str | None
+    delta_chi2_orbit: float | None
+    delta_chi2: float | None
+    threshold: DetectionThreshold | None
+    detected: bool
+    astrometry: AstrometricFit | None
+    binary: OrbitEstimate | None
+    planet: OrbitEstimate | None
+    planet_mass_mj: float
+    planet_mass_err_mj: float
+    phi_deg: tuple[float, float] | None
+    phi_err_deg: tuple[float, float] | None
+    hessian_ok: bool | None
+    span_day: float
     epochs: Epochs | None
     linear: np.ndarray | None
     orbits: list
     labels: list
+
+
+class _Fits(NamedTuple):
+    """What every fitted source's solution reads: the cascade's fits ``res`` of the padded
+    ``rows`` (:class:`~gaiacbp.astrometry.epochs.EpochBatch`), the trial periods' ``span`` [d],
+    and the settings of the Laplace errors (``config``, ``n_samples``)."""
+
+    res: CascadeResult
+    rows: EpochBatch
+    span: float
+    config: FitConfig | None
+    n_samples: int
+
+
+# ----------------------------------------------------------------------------- fits
 
 
 def _valid(e: Epochs) -> np.ndarray:
@@ -104,23 +232,10 @@ def _valid(e: Epochs) -> np.ndarray:
             & np.isfinite(e.w) & np.isfinite(e.sigma) & (e.sigma > 0))
 
 
-def _rows(epochs: Sequence[Epochs], width: int):
-    n = len(epochs)
-    t, psi, f, w = (np.zeros((n, width)) for _ in range(4))
-    s = np.ones((n, width))
-    mask = np.zeros((n, width), bool)
-    for i, e in enumerate(epochs):
-        k = len(e.t)
-        t[i, :k], psi[i, :k], f[i, :k], w[i, :k], s[i, :k] = e.t, e.psi, e.parallax_factor, \
-            e.w, e.sigma
-        mask[i, :k] = True
-    return t, psi, f, w, s, mask
-
-
 def _fit(t, psi, f, w, s, mask, is_binary, span, config) -> CascadeResult:
     """The cascade on rows padded to a multiple of :data:`CHUNK` (one compiled shape)."""
     n = t.shape[0]
-    idx = np.concatenate([np.arange(n), np.full(-n % CHUNK, n - 1)]).astype(int)
+    idx = pad_rows(np.arange(n), n + (-n % CHUNK))
     res = fit_cascade(t[idx], psi[idx], f[idx], w[idx], s[idx], mask[idx],
                       is_binary=np.asarray(is_binary)[idx], config=config, span_day=span,
                       chunk_size=CHUNK, bucket=False)
@@ -137,18 +252,32 @@ def _std(x):
     return float(np.std(x)) if x.size > 1 else float("nan")
 
 
-def _orbit_dict(sol, j, slot, post, keep):
-    """Best-fit elements of orbit ``sol`` (row j) with Laplace errors from draw slot ``slot``."""
-    d = {"period_day": float(sol.period_day[j]), "period_err_day": float("nan"),
-         "ecc": float(sol.ecc[j]), "ecc_err": float("nan"), "a0_mas": float(sol.a_mas[j]),
-         "a0_err_mas": float("nan"), "inc_deg": float(np.degrees(sol.inc[j])),
-         "inc_err_deg": float("nan"), "node_deg": float(np.degrees(sol.node[j]))}
-    if post is not None:
-        d["period_err_day"] = _std(post.period_day[keep, slot])
-        d["ecc_err"] = _std(post.ecc[keep, slot])
-        d["a0_err_mas"] = _std(post.a_mas[keep, slot])
-        d["inc_err_deg"] = float(np.degrees(_std(post.inc[keep, slot])))
-    return d
+def _null_thresholds(key, res: CascadeResult, rows: EpochBatch, isb, *, n_null: int, fap: float,
+                     span: float, config) -> list[DetectionThreshold]:
+    """Each source's threshold from ``n_null`` null copies of its transits (module docstring,
+    step 2)."""
+    t, psi, f, w, s, mask = rows
+    n_src, width = t.shape
+    eps = np.asarray(jax.random.normal(key, (n_src, n_null, width)))
+    w0 = np.zeros((n_src, width))
+    for j in np.flatnonzero(isb):
+        orb = [(res.one.period_day[j, 0], res.one.ecc[j, 0], res.one.t_peri_day[j, 0])]
+        w0[j] = np.asarray(design_matrix(t[j], psi[j], f[j], orb)) @ res.one.linear[j]
+    wn = np.where(mask[:, None], w0[:, None] + s[:, None] * eps, 0.0)
+
+    def rep(a):
+        return np.repeat(a, n_null, axis=0)
+
+    null = _fit(rep(t), rep(psi), rep(f), wn.reshape(-1, width), rep(s), rep(mask),
+                rep(isb), span, config)
+    null_d = null.delta_chi2_planet.reshape(n_src, n_null)
+    tail = min(0.5, max(0.1, 12.0 / n_null))
+    thresholds = [false_alarm_threshold(null_d[j], fap, tail_fraction=tail)
+                  for j in range(n_src)]
+    thr = np.array([th.value for th in thresholds])
+    thr_err = np.array([th.error for th in thresholds])
+    return [DetectionThreshold(float(thr[j]), float(thr_err[j]), fap, int(n_null))
+            for j in range(n_src)]
 
 
 def solve_sources(epochs: Sequence[Epochs], m1=np.nan, m2=np.nan, *, key,
@@ -157,12 +286,24 @@ def solve_sources(epochs: Sequence[Epochs], m1=np.nan, m2=np.nan, *, key,
                   config: FitConfig | None = None, n_samples: int = 2000) -> list[Solution]:
     """Fit, threshold and summarise every source (module docstring).
 
-    ``epochs`` one :class:`~gaiacbp.astrometry.epochs.Epochs` per source; ``m1``, ``m2`` [M☉]
-    scalars or one per source (NaN: unknown; ``m2`` > 0 makes the source a binary, anything
-    else a single star); ``key`` a JAX PRNG key (null data and Laplace draws); ``threshold`` a
-    fixed Δχ² threshold instead of null fits (then ``n_null`` is ignored). Returns one
-    :class:`Solution` per source, in order; sources with fewer than 14 valid transits are not
-    fitted (their summary says so).
+    Parameters
+    ----------
+    epochs : one :class:`~gaiacbp.astrometry.epochs.Epochs` per source (t [d from J2017.5],
+        ψ [rad], f_AL, w and σ [mas]; non-finite entries and σ ≤ 0 are dropped).
+    m1, m2 : host masses [M☉], scalars or one per source (NaN: unknown; ``m2`` > 0 makes the
+        source a binary, anything else a single star).
+    key : a JAX PRNG key (null data and Laplace draws).
+    source_ids : one id per source (default 0, 1, …).
+    n_null : null fits per source for the threshold (at least 10).
+    fap : false-alarm probability per source of the threshold (default :data:`SURVEY_FAP`).
+    threshold : a fixed Δχ² threshold instead of null fits (then ``n_null`` is ignored).
+    config : the cascade's :class:`~gaiacbp.astrometry.fitting.FitConfig`.
+    n_samples : Laplace draws per source for the errors.
+
+    Returns
+    -------
+    One :class:`Solution` per source, in order; sources with fewer than 14 valid transits are
+    not fitted (their solution says so: ``chi2`` None).
     """
     n_src = len(epochs)
     ids = list(range(n_src)) if source_ids is None else [int(i) for i in source_ids]
@@ -170,6 +311,7 @@ def solve_sources(epochs: Sequence[Epochs], m1=np.nan, m2=np.nan, *, key,
     m2 = np.broadcast_to(np.asarray(m2, float), (n_src,))
     is_bin = np.nan_to_num(m2, nan=0.0) > 0
     m_host = m1 + np.where(is_bin, m2, 0.0)  # NaN when unknown
+    hosts = [Host(m1[i], m2[i], bool(is_bin[i]), m_host[i]) for i in range(n_src)]
     if threshold is None and n_null < 10:
         raise ValueError(f"n_null={n_null}: at least 10 null fits are needed for a threshold")
     clean = [Epochs(*(np.asarray(a, float)[_valid(e)] for a in e)) for e in epochs]
@@ -177,76 +319,100 @@ def solve_sources(epochs: Sequence[Epochs], m1=np.nan, m2=np.nan, *, key,
     fit_idx = np.flatnonzero(n_obs >= MIN_TRANSITS)
     out: list[Solution | None] = [None] * n_src
     for i in np.flatnonzero(n_obs < MIN_TRANSITS):
-        out[i] = Solution(_empty_summary(ids[i], n_obs[i], m1[i], m2[i], is_bin[i],
-                                         f"only {n_obs[i]} transits with astrometry; at least "
-                                         f"{MIN_TRANSITS} are needed: not fitted"),
-                          None, None, [], [])
+        out[i] = _not_fitted(ids[i], n_obs[i], hosts[i])
     if fit_idx.size == 0:
         return out
     fitted = [clean[i] for i in fit_idx]
     width = max(MIN_WIDTH, padded_length(int(n_obs[fit_idx].max())))
     span = snapped_span(max(float(e.t.max() - e.t.min()) for e in fitted))
-    rows = _rows(fitted, width)
-    t, psi, f, w, s, mask = rows
+    rows = pad_epochs(fitted, n_max=width)
     isb = is_bin[fit_idx]
     res = _fit(*rows, isb, span, config)
     k_null, k_post = jax.random.split(key)
-    # --- thresholds from null data
     if threshold is None:
-        eps = np.asarray(jax.random.normal(k_null, (fit_idx.size, n_null, width)))
-        w0 = np.zeros((fit_idx.size, width))
-        for j in np.flatnonzero(isb):
-            orb = [(res.one.period_day[j, 0], res.one.ecc[j, 0], res.one.t_peri_day[j, 0])]
-            w0[j] = np.asarray(design_matrix(t[j], psi[j], f[j], orb)) @ res.one.linear[j]
-        wn = np.where(mask[:, None], w0[:, None] + s[:, None] * eps, 0.0)
-
-        def rep(a):
-            return np.repeat(a, n_null, axis=0)
-
-        null = _fit(rep(t), rep(psi), rep(f), wn.reshape(-1, width), rep(s), rep(mask),
-                    rep(isb), span, config)
-        null_d = null.delta_chi2_planet.reshape(fit_idx.size, n_null)
-        tail = min(0.5, max(0.1, 12.0 / n_null))
-        thresholds = [false_alarm_threshold(null_d[j], fap, tail_fraction=tail)
-                      for j in range(fit_idx.size)]
-        thr = np.array([th.value for th in thresholds])
-        thr_err = np.array([th.error for th in thresholds])
+        thresholds = _null_thresholds(k_null, res, rows, isb, n_null=n_null, fap=fap, span=span,
+                                      config=config)
     else:
-        thr = np.full(fit_idx.size, float(threshold))
-        thr_err = np.zeros(fit_idx.size)
+        thresholds = [DetectionThreshold(float(threshold), 0.0, None, 0)] * fit_idx.size
     keys = jax.random.split(k_post, fit_idx.size)
+    fits = _Fits(res, rows, span, config, n_samples)
     for j, i in enumerate(fit_idx):
-        out[i] = _summarise(j, ids[i], res, rows, isb[j], m1[i], m2[i], m_host[i], span,
-                            thr[j], thr_err[j], fap if threshold is None else None,
-                            0 if threshold is not None else n_null, keys[j], config, n_samples)
+        out[i] = _solution(fits, j, ids[i], hosts[i], thresholds[j], keys[j])
     return out
 
 
-def _empty_summary(sid, n, m1, m2, is_bin, note):
-    return {"source_id": int(sid), "n_transits": int(n),
-            "host": _host(m1, m2, is_bin), "chi2": None, "reduced_chi2": None,
-            "best_model": None, "delta_chi2_orbit": None, "delta_chi2": None,
-            "threshold_delta_chi2": None, "threshold_err": None, "fap": None, "n_null": 0,
-            "detected": False, "astrometry": None, "binary": None, "planet": None,
-            "phi_deg": None, "phi_err_deg": None, "notes": [note]}
+# ----------------------------------------------------------------------------- solutions
 
 
-def _host(m1, m2, is_bin):
-    if not np.isfinite(m1):
-        return None
-    return {"m1_msun": float(m1), "m2_msun": float(m2) if is_bin else 0.0}
+def _not_fitted(sid, n, host: Host) -> Solution:
+    nan = float("nan")
+    return Solution(source_id=int(sid), n_transits=int(n), host=host, chi2=None,
+                    reduced_chi2=None, best_model=None, delta_chi2_orbit=None, delta_chi2=None,
+                    threshold=None, detected=False, astrometry=None, binary=None, planet=None,
+                    planet_mass_mj=nan, planet_mass_err_mj=nan, phi_deg=None, phi_err_deg=None,
+                    hessian_ok=None, span_day=nan, epochs=None, linear=None, orbits=[],
+                    labels=[])
 
 
-def _summarise(j, sid, res, rows, is_bin, m1, m2, m_host, span, thr, thr_err, fap, n_null,
-               key, config, n_samples) -> Solution:
-    t, psi, f, w, s, mask = (a[j] for a in rows)
+def _estimate(sol, j, slot, post, keep) -> OrbitEstimate:
+    """Best-fit elements of orbit ``sol`` (row j) with Laplace errors from draw slot ``slot``."""
+    nan = float("nan")
+    errs = (nan, nan, nan, nan)
+    if post is not None:
+        errs = (_std(post.period_day[keep, slot]), _std(post.ecc[keep, slot]),
+                _std(post.a_mas[keep, slot]), float(np.degrees(_std(post.inc[keep, slot]))))
+    return OrbitEstimate(float(sol.period_day[j]), errs[0], float(sol.ecc[j]), errs[1],
+                         float(sol.a_mas[j]), errs[2], float(np.degrees(sol.inc[j])), errs[3],
+                         float(np.degrees(sol.node[j])))
+
+
+def _planet_mass(planet: OrbitEstimate, plx: float, host: Host, post, keep):
+    """The planet's mass and its Laplace error [M_J] (NaN without a host mass or a parallax
+    > 0)."""
+    nan = float("nan")
+    if not np.isfinite(host.m_host_msun):
+        return nan, nan
+    mass = float(planet_mass_from_reflex(planet.a0_mas, plx, planet.period_day,
+                                         host.m_host_msun))
+    mass_err = _std(post.mass_mj[keep])
+    if plx <= 0:
+        return nan, nan
+    return mass, mass_err
+
+
+def _mutual_inclination(binary: OrbitEstimate, planet: OrbitEstimate, post, keep):
+    """The two candidates Φ [deg] of the best fit, ascending, and the Laplace errors of each."""
+    cands = np.degrees(np.asarray(mutual_inclination_candidates(
+        np.radians(binary.inc_deg), np.radians(binary.node_deg),
+        np.radians(planet.inc_deg), np.radians(planet.node_deg))))
+    p1, p2 = (np.degrees(x[keep]) for x in mutual_inclinations(post))
+    errs = np.array([_std(p1), _std(p2)])
+    med = np.array([np.median(p1), np.median(p2)])
+    return (tuple(sorted(float(c) for c in cands)),
+            tuple(float(e) for e in errs[np.argsort(med)]))
+
+
+def _laplace_errors(fits: _Fits, j: int, two_orbit: bool, host: Host, key):
+    """Laplace draws of source ``j``'s reported model, and which lie inside the support."""
+    t, psi, f, w, s, mask = (a[j] for a in fits.rows)
+    m_host = host.m_host_msun
+    post = laplace_posterior(EpochBatch(t, psi, f, w, s, mask), _take(fits.res, j),
+                             is_binary=two_orbit,
+                             m_bin=float(m_host) if np.isfinite(m_host) else 1.0, key=key,
+                             n_samples=fits.n_samples, config=fits.config, span_day=fits.span)
+    return post, np.isfinite(post.log_weight)
+
+
+def _solution(fits: _Fits, j: int, sid, host: Host, threshold: DetectionThreshold,
+              key) -> Solution:
+    """Source ``j`` of the fitted rows (module docstring, steps 3 and 4)."""
+    res = fits.res
+    t, psi, f, w, s, mask = (a[j] for a in fits.rows)
     n = int(mask.sum())
-    chi2 = {"five_param": float(res.five.chi2[j]), "one_orbit": float(res.one.chi2[j]),
-            "two_orbits": float(res.two.chi2[j])}
+    chi2 = Chi2(float(res.five.chi2[j]), float(res.one.chi2[j]), float(res.two.chi2[j]))
     d_planet = float(res.delta_chi2_planet[j])
-    detected = bool(d_planet > thr)
-    notes = []
-    if is_bin:
+    detected = bool(d_planet > threshold.value)
+    if host.is_binary:
         best = "two_orbits" if detected else "one_orbit"
     else:
         best = "one_orbit" if detected else "five_param"
@@ -256,72 +422,46 @@ def _summarise(j, sid, res, rows, is_bin, m1, m2, m_host, span, thr, thr_err, fa
     cov = np.asarray(fit.linear_cov[j])
     orbits = [(float(fit.period_day[j, k]), float(fit.ecc[j, k]), float(fit.t_peri_day[j, k]))
               for k in range(n_orb)]
-    labels = (["binary", "planet"] if is_bin else ["planet"])[:n_orb]
-    # --- Laplace errors of the reported model
-    post, keep = None, None
+    labels = (["binary", "planet"] if host.is_binary else ["planet"])[:n_orb]
+    post = keep = None
     if n_orb > 0:
-        data = EpochData(t, psi, f, w, s, mask)
-        two_orbit = bool(is_bin and detected)
-        post = laplace_posterior(data, _take(res, j), is_binary=two_orbit,
-                                 m_bin=float(m_host) if np.isfinite(m_host) else 1.0, key=key,
-                                 n_samples=n_samples, config=config, span_day=span)
-        keep = np.isfinite(post.log_weight)
-        if not bool(post.hessian_ok):
-            notes.append("the Hessian at the best fit is not positive definite: the errors "
-                         "are unreliable")
+        post, keep = _laplace_errors(fits, j, bool(host.is_binary and detected), host, key)
     binary = planet = phi = phi_err = None
-    if is_bin:
-        if detected:
-            sol, k, slot = orbit_solution(res.two, 0), j, 0
-        else:
-            sol, k, slot = orbit_solution(res.one, 0), j, 1
-        binary = _orbit_dict(sol, k, slot, post, keep)
-        if not detected:
-            notes.append(f"one orbit (P = {binary['period_day']:.4g} d): the binary's "
-                         "photocentre orbit — or, for near-twins (flux ratio ≈ mass ratio), "
-                         "the planet's; delta_chi2_orbit is its significance")
+    mass = mass_err = float("nan")
+    if host.is_binary:
+        sol, slot = (orbit_solution(res.two, 0), 0) if detected else (orbit_solution(res.one, 0), 1)
+        binary = _estimate(sol, j, slot, post, keep)
     if detected:
-        sol = orbit_solution(res.two, 1) if is_bin else orbit_solution(res.one, 0)
-        planet = _orbit_dict(sol, j, 1, post, keep)
-        plx = float(lin[2])
-        if np.isfinite(m_host):
-            planet["mass_mj"] = float(planet_mass_from_reflex(planet["a0_mas"], plx,
-                                                              planet["period_day"], m_host))
-            planet["mass_err_mj"] = _std(post.mass_mj[keep])
-            if plx <= 0:
-                notes.append("the fitted parallax is not positive: no mass")
-                planet["mass_mj"] = planet["mass_err_mj"] = float("nan")
-        else:
-            planet["mass_mj"] = planet["mass_err_mj"] = float("nan")
-            notes.append("no host masses: the orbit in angular units (a0_mas); give "
-                         "--m1/--m2 or --hosts for the planet's mass")
-        if planet["period_day"] > float(t[mask].max() - t[mask].min()):
-            notes.append("the planet's period exceeds the data span: period, a0 and mass are "
-                         "only loosely constrained")
+        sol = orbit_solution(res.two, 1) if host.is_binary else orbit_solution(res.one, 0)
+        planet = _estimate(sol, j, 1, post, keep)
+        mass, mass_err = _planet_mass(planet, float(lin[2]), host, post, keep)
         if binary is not None:
-            cands = np.degrees(np.asarray(mutual_inclination_candidates(
-                np.radians(binary["inc_deg"]), np.radians(binary["node_deg"]),
-                np.radians(planet["inc_deg"]), np.radians(planet["node_deg"]))))
-            p1, p2 = (np.degrees(x[keep]) for x in mutual_inclinations(post))
-            errs = np.array([_std(p1), _std(p2)])
-            med = np.array([np.median(p1), np.median(p2)])
-            phi = sorted(float(c) for c in cands)
-            phi_err = [float(e) for e in errs[np.argsort(med)]]
-    summary = {
-        "source_id": int(sid), "n_transits": n, "host": _host(m1, m2, is_bin),
-        "chi2": chi2,
-        "reduced_chi2": chi2[best] / max(n - N_PARAMS[best], 1), "best_model": best,
-        "delta_chi2_orbit": float(res.delta_chi2_orbit[j]), "delta_chi2": d_planet,
-        "threshold_delta_chi2": float(thr), "threshold_err": float(thr_err), "fap": fap,
-        "n_null": int(n_null), "detected": detected,
-        "astrometry": {"parallax_mas": float(lin[2]),
-                       "parallax_err_mas": float(np.sqrt(cov[2, 2])),
-                       "pmra_mas_yr": float(lin[3]), "pmdec_mas_yr": float(lin[4])},
-        "binary": binary, "planet": planet, "phi_deg": phi, "phi_err_deg": phi_err,
-        "notes": notes,
-    }
-    return Solution(summary, Epochs(t[mask], psi[mask], f[mask], w[mask], s[mask]), lin, orbits,
-                    labels)
+            phi, phi_err = _mutual_inclination(binary, planet, post, keep)
+    return Solution(
+        source_id=int(sid), n_transits=n, host=host, chi2=chi2,
+        reduced_chi2=getattr(chi2, best) / max(n - N_PARAMS[best], 1), best_model=best,
+        delta_chi2_orbit=float(res.delta_chi2_orbit[j]), delta_chi2=d_planet,
+        threshold=threshold, detected=detected,
+        astrometry=AstrometricFit(float(lin[2]), float(np.sqrt(cov[2, 2])), float(lin[3]),
+                                  float(lin[4])),
+        binary=binary, planet=planet, planet_mass_mj=mass, planet_mass_err_mj=mass_err,
+        phi_deg=phi, phi_err_deg=phi_err,
+        hessian_ok=None if post is None else bool(post.hessian_ok),
+        span_day=float(t[mask].max() - t[mask].min()),
+        epochs=Epochs(t[mask], psi[mask], f[mask], w[mask], s[mask]), linear=lin, orbits=orbits,
+        labels=labels)
 
 
-__all__ = ["CHUNK", "MIN_TRANSITS", "SURVEY_FAP", "Solution", "snapped_span", "solve_sources"]
+__all__ = [
+    "CHUNK",
+    "MIN_TRANSITS",
+    "SURVEY_FAP",
+    "AstrometricFit",
+    "Chi2",
+    "DetectionThreshold",
+    "Host",
+    "OrbitEstimate",
+    "Solution",
+    "snapped_span",
+    "solve_sources",
+]

@@ -9,8 +9,9 @@ reference point (ra0, dec0) with its error σ [mas] (NaN where only the geometry
 
     w = (Δα* + μ_α* t) sin ψ + (Δδ + μ_δ t) cos ψ + ϖ f_AL + orbit terms + noise.
 
-:func:`pad_epochs` stacks many sources into (n_sources, n_max) arrays with a mask, for the
-batched JAX fitter.
+:func:`pad_epochs` stacks many sources into (n_sources, n_max) arrays with a mask
+(:class:`EpochBatch`), for the batched JAX fitter and the posteriors; :func:`pad_rows` fills a
+chunk of rows to its compiled length.
 
 Gaia DR4 epoch astrometry (VOTable)
 -----------------------------------
@@ -103,7 +104,10 @@ class EpochTable(NamedTuple):
 class EpochBatch(NamedTuple):
     """Many sources' epochs padded to (n_sources, n_max); ``mask`` marks the real entries.
 
-    Padding has t = ψ = f_AL = w = 0 and σ = 1 (finite, so that masked sums stay finite)."""
+    ``t`` [d from J2017.5], ``psi`` [rad], ``parallax_factor``, ``w`` and ``sigma`` [mas],
+    ``mask`` (True: a real transit). Padding has t = ψ = f_AL = w = 0 and σ = 1 (finite, so that
+    masked sums stay finite). The posteriors (:mod:`gaiacbp.astrometry.posterior`) also take one
+    source as 1-d arrays."""
 
     t: np.ndarray
     psi: np.ndarray
@@ -124,7 +128,23 @@ def fov_from_transit_id(transit_id) -> np.ndarray:
 
 
 def pad_epochs(epochs: Sequence[Epochs], n_max: int | None = None) -> EpochBatch:
-    """Stack a list of :class:`Epochs` into padded (n_sources, n_max) float64 arrays + mask."""
+    """Stack a list of :class:`Epochs` into padded (n_sources, n_max) float64 arrays + mask.
+
+    Parameters
+    ----------
+    epochs : sequence of :class:`Epochs` (or records with the same fields: ``t`` [d from
+        J2017.5], ``psi`` [rad], ``parallax_factor``, ``w``, ``sigma`` [mas]), one per source.
+    n_max : the padded width [transits]; default the longest source's number of transits.
+
+    Returns
+    -------
+    :class:`EpochBatch` of (n_sources, n_max) arrays, in the units of :class:`Epochs`; padding
+    t = ψ = f_AL = w = 0, σ = 1 [mas], ``mask`` False.
+
+    Raises
+    ------
+    ValueError : a source has more than ``n_max`` transits.
+    """
     n = [len(e.t) for e in epochs]
     width = max(n, default=0) if n_max is None else int(n_max)
     if n and max(n) > width:
@@ -140,6 +160,22 @@ def pad_epochs(epochs: Sequence[Epochs], n_max: int | None = None) -> EpochBatch
         mask[i, :k] = True
     return EpochBatch(**out, mask=mask)
 
+
+
+def pad_rows(rows, size: int) -> np.ndarray:
+    """Row indices filled up to ``size`` with copies of the last, so that every chunk of a
+    compiled batch has one shape (the copies' results are dropped).
+
+    Parameters
+    ----------
+    rows : 1-d integer array of row indices (at least one).
+    size : the chunk's length (≥ ``len(rows)``).
+
+    Returns
+    -------
+    (size,) integer array: ``rows``, then ``size − len(rows)`` copies of ``rows[-1]``.
+    """
+    return np.concatenate([rows, np.full(size - len(rows), rows[-1])])
 
 # --- combining CCDs ------------------------------------------------------------------------------
 
@@ -470,6 +506,7 @@ __all__ = [
     "epochs_table",
     "fov_from_transit_id",
     "pad_epochs",
+    "pad_rows",
     "read_epochs",
     "write_epochs",
 ]

@@ -11,16 +11,18 @@ each a planet, simulates its transits and fits them:
   **analytic** S/N of the yield model, a₁,ₚ √N_m/σ_m (:func:`gaiacbp.physics.orbits.mass_limit_mj`
   inverted exactly; N_m and σ_m(G) of the mission and precision model), is log-uniform on
   ``snr_range``; e_p ~ U(0, ``e_planet_max``), orientations isotropic;
-* transits from the scanning law as flown over the mission's window
-  (:func:`.scanning.transits`, with the DR4 fraction of lost transits), each with the σ_m of the
-  yield model (so the epoch S/N differs from the analytic one only through the number of
-  transits the scanning law gives that sky position);
-* the cascade (:func:`.fitting.fit_cascade`): the statistics of the one- and two-orbit models
-  are kept, so that the threshold can be chosen afterwards.
+* transits from the scanning law as flown over the mission's window, with the DR4 fraction of
+  lost transits, each with the σ_m of the yield model (so the epoch S/N differs from the
+  analytic one only through the number of transits the scanning law gives that sky position),
+  and the cascade (:func:`gaiacbp.astrometry.observe.observe` and
+  :func:`gaiacbp.astrometry.observe.search`, the path the epoch-level mocks share): the
+  statistics of the one- and two-orbit models are kept, so that the threshold can be chosen
+  afterwards.
 
 A *null* batch does the same with no planet and the binaries at the periods of the population's
 own law (1 d – 10 yr for the paper's): its Δχ² of a second orbit are the false-alarm
-distribution of the binaries a survey fits (:func:`.fitting.false_alarm_threshold`).
+distribution of the binaries a survey fits
+(:func:`gaiacbp.astrometry.fitting.false_alarm_threshold`).
 
 :func:`recovered` decides detection by what a survey of known binaries can check: the
 two-orbit model is significant (Δχ² = χ²₁ − χ²₂, the weaker orbit's, above the threshold) and its
@@ -47,15 +49,13 @@ from gaiacbp.physics.photometry import distance_modulus
 from gaiacbp.physics.precision import sigma_m
 from gaiacbp.population.binaries import BinaryPopulation, draw_binaries, draw_distances
 
-from .detection import MIN_TRANSITS, snapped_span
-from .epochs import pad_epochs
-from .fitting import FitConfig, fit_cascade
+from .detection import snapped_span
+from .fitting import FitConfig
 from .model import CircumbinarySystem
-from .scanning import DR4_LOSS_FRACTION, WINDOWS, split_transits, transits
-from .simulate import simulate_along_scan
+from .observe import FIT_CHUNK, observe, search
+from .scanning import DR4_LOSS_FRACTION, WINDOWS
 
 PERIOD_TOLERANCE = 1.25  # the inner orbit within this factor of the known P_bin
-FIT_CHUNK = 128  # systems per compiled cascade call (batches of ~10³ fill the chunks well)
 
 
 class InjectionSettings(NamedTuple):
@@ -132,22 +132,15 @@ def injection_batch(index: int, seed: int, *, settings: InjectionSettings, n_sys
     k_draw, k_loss, k_sim = jax.random.split(key, 3)
     planets = index < null_batches_from
     system, ra, dec, truth = draw_injections(k_draw, n_systems, settings, planets=planets)
-    tr = transits(ra, dec, window=settings.window, loss_fraction=settings.loss_fraction,
-                  key=k_loss)
-    b = pad_epochs(split_transits(tr, n_systems))
-    t, psi, f, mask = b.t, b.psi, b.parallax_factor, b.mask
-    n_obs = mask.sum(1)
-    ok = n_obs >= MIN_TRANSITS
-    sim = simulate_along_scan(k_sim, system, t, psi, f,
-                              sigma_mas=jnp.asarray(truth["sigma_m"] / 1000.0)[:, None])
+    obs = observe(k_loss, k_sim, system, ra, dec, window=settings.window,
+                  loss_fraction=settings.loss_fraction, sigma_m_uas=truth["sigma_m"])
+    n_obs = obs.epochs.mask.sum(1)
     start, end = WINDOWS[settings.window]
+    found = search(obs.epochs, span_day=snapped_span(end - start), chunk_size=chunk_size)
     stats = {k: np.full(n_systems, np.nan) for k in ("dchi2_orbit", "dchi2_second", "p_one",
                                                     "p_inner", "p_outer")}
-    if ok.any():
-        rows = np.flatnonzero(ok)
-        res = fit_cascade(t[rows], psi[rows], f[rows], np.asarray(sim.w)[rows],
-                          np.asarray(sim.sigma)[rows], mask[rows], is_binary=True,
-                          span_day=snapped_span(end - start), chunk_size=chunk_size)
+    if found.result is not None:
+        rows, res = found
         fitted = {"dchi2_orbit": res.delta_chi2_orbit, "dchi2_second": res.delta_chi2_second,
                   "p_one": res.one.period_day[:, 0], "p_inner": res.two.period_day[:, 0],
                   "p_outer": res.two.period_day[:, 1]}
@@ -173,7 +166,6 @@ def recovered(stats: dict, threshold: float, *, period_tolerance: float = PERIOD
 
 
 __all__ = [
-    "FIT_CHUNK",
     "PERIOD_TOLERANCE",
     "InjectionSettings",
     "draw_injections",

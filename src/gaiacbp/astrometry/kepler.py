@@ -19,10 +19,10 @@ symmetries E(−M) = −E(M) and E(M + 2π) = E(M) + 2π; a cubic-root starter E
 
 f₀ = E − e sin E − M, f₁ = 1 − e cos E, f₂ = e sin E, f₃ = e cos E. We apply it twice: once
 already gives ~10⁻¹⁵ for moderate e, the second pass keeps |ΔE| < 10⁻¹² up to e = 0.99
-(``tests/test_kepler.py`` measures it on a dense grid). sin E and cos E are evaluated once, at
-the starter, and carried through each correction δ by rotation (Taylor series of cos δ and
-sin δ): :func:`orbit_xy` uses them, so an element costs one sine and one cosine, not three
-pairs (the orbit fits evaluate it ~10⁵ times per source).
+(``tests/astrometry/test_kepler.py`` measures it on a dense grid). sin E and cos E are
+evaluated once, at the starter, and carried through each correction δ by rotation (Taylor
+series of cos δ and sin δ): :func:`orbit_xy` uses them, so an element costs one sine and one
+cosine, not three pairs (the orbit fits evaluate it ~10⁵ times per source).
 
 Why written here: jaxoplanet is not a dependency of gaiacbp, and its solver returns the true
 anomaly's sine and cosine, whereas the astrometric model needs the eccentric anomaly itself

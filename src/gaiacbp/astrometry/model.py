@@ -17,7 +17,7 @@ Gaia DR3 non-single-star convention (Halbwachs et al. 2023, A&A 674, A9; astrome
     F = −a(\sin ω\cos Ω + \cos ω\sin Ω\cos i),\quad G = −a(\sin ω\sin Ω − \cos ω\cos Ω\cos i).
 
 Inverse (Campbell from Thiele–Innes, as in Binnendijk 1960, Properties of Double Stars, which
-follows from the relations above; ``tests/test_astrometric_model.py`` checks the round trip):
+follows from the relations above; ``tests/astrometry/test_model.py`` checks the round trip):
 A + G = a(1 + cos i) cos(ω + Ω), B − F = a(1 + cos i) sin(ω + Ω),
 A − G = a(1 − cos i) cos(ω − Ω), −(B + F) = a(1 − cos i) sin(ω − Ω); with u = (A²+B²+F²+G²)/2,
 v = AG − BF: a² = u + √((u + v)(u − v)), cos i = v/a². Astrometry alone cannot distinguish

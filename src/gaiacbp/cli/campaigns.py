@@ -86,10 +86,12 @@ def cmd_pdet_build(args) -> int:
                              worker_setup=enable_x64, progress=not args.json, model_name=name)
     write_table(table, out)
     if args.plot:
+        from gaiacbp.io import read_pdet_table
         from gaiacbp.plots import plot_pdet
-        from gaiacbp.yields.pdet import read_pdet_table
+        from gaiacbp.yields.pdet import table_detection
 
-        plot_pdet(read_pdet_table(out), args.plot, step_snr=model.gaia.snr_threshold,
+        plot_pdet(table_detection(read_pdet_table(out)), args.plot,
+                  step_snr=model.gaia.snr_threshold,
                   title=f"P_det from {table.meta['injections']} injections "
                   f"({model.gaia.mission})")
     m = table.meta

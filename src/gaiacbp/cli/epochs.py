@@ -8,7 +8,9 @@ scanning law as flown (:mod:`gaiacbp.astrometry.scanning`, transits lost at
 table with DR4's column names and the truth in its meta (:func:`gaiacbp.astrometry.epochs.
 write_epochs`). ``fit`` reads a DR4 epoch VOTable or such a table and fits every source
 (:func:`gaiacbp.astrometry.detection.solve_sources`: the 5-parameter → one-orbit → two-orbit
-cascade, a Δχ² threshold from null fits, Laplace errors, masses and mutual inclinations).
+cascade, a Δχ² threshold from null fits, Laplace errors, masses and mutual inclinations) and
+reports its records: the notes and the JSON of each source are written here
+(:func:`fit_summary`).
 """
 
 from pathlib import Path
@@ -142,18 +144,14 @@ def _check_sim(v: dict, n: int, where: str) -> None:
 
 
 def _simulate(vals: dict, ids: np.ndarray, args):
-    """Transits and noisy abscissae of every system; returns (epochs, positions, truth)."""
+    """Transits and noisy abscissae of every system, through the one path that observes a
+    batch of systems (:func:`gaiacbp.astrometry.observe.observe`); returns (epochs, positions,
+    truth)."""
     import jax
-    import jax.numpy as jnp
 
     from gaiacbp.astrometry.epochs import Epochs
-    from gaiacbp.astrometry.fitting import padded_length
-    from gaiacbp.astrometry.model import CircumbinarySystem, system_orbits
-    from gaiacbp.astrometry.scanning import scan_epochs
-    from gaiacbp.astrometry.simulate import simulate_along_scan
+    from gaiacbp.astrometry.observe import observe, true_signals
     from gaiacbp.io import InputError
-    from gaiacbp.physics.orbits import parallax_mas
-    from gaiacbp.population.inclination import orbit_normal
 
     n = len(ids)
     k_pos, k_loss, k_sim = jax.random.split(jax.random.key(args.seed), 3)
@@ -163,76 +161,90 @@ def _simulate(vals: dict, ids: np.ndarray, args):
         ra = 360.0 * u[0]
     if dec is None:
         dec = np.degrees(np.arcsin(2.0 * u[1] - 1.0))
-    eps, _ = scan_epochs(ra, dec, law="gaia", window=args.mission,
-                         loss_fraction=args.loss_fraction,
-                         key=k_loss if args.loss_fraction > 0 else None)
+    obs = observe(k_loss if args.loss_fraction > 0 else None, k_sim, _sim_systems(vals, ra, dec),
+                  ra, dec, window=args.mission, loss_fraction=args.loss_fraction,
+                  sigma_m_uas=vals["sigma_m"], precision_model=args.precision, ladder=True)
+    s = jax.tree_util.tree_map(lambda x: np.asarray(x, float), obs.system)
+    n_tr = np.array([len(e.t) for e in obs.sources])
+    sigma = [obs.epochs.sigma[i, :k] for i, k in enumerate(n_tr)]
+    for i in range(n):
+        if not (np.isfinite(s.gmag[i]) and np.all(np.isfinite(sigma[i]))):
+            where = f"source {int(ids[i])}" if n > 1 else "the system"
+            raise InputError(f"{where}: G from the photometry is not finite for m1 = "
+                             f"{s.m1[i]:g}, m2 = {s.m2[i]:g} Msun; give --gmag (or a column "
+                             f"'gmag')")
+    sig_med = np.array([float(np.median(x)) if len(x) else float("nan") for x in sigma])
+    signals = true_signals(obs.system, n_tr, sig_med)
     epochs, positions, truth = {}, {}, {}
     for i in range(n):
-        def get(name, _i=i):
-            x = vals[name]
-            return None if x is None else float(x[_i])
-
-        def ang(name, _i=i):
-            x = get(name, _i)
-            return None if x is None else np.radians(x)
-
-        binary = get("m2") > 0
-        planet = get("m_planet") > 0
-        system = CircumbinarySystem(
-            m1=get("m1"), m2=get("m2"), p_bin=get("p_bin") if binary else 100.0,
-            e_bin=get("e_bin") if binary else 0.0, inc_bin=ang("inc_bin"),
-            node_bin=ang("node_bin"), omega_bin=ang("omega_bin"),
-            m_planet_mj=get("m_planet"), p_planet=get("p_planet") if planet else 1000.0,
-            e_planet=get("e_planet") if planet else 0.0, inc_planet=ang("inc_planet"),
-            node_planet=ang("node_planet"), omega_planet=ang("omega_planet"),
-            distance=get("distance"), gmag=get("gmag"), beta=get("flux_ratio"),
-            delta_g=get("delta_g"), pmra=get("pmra"), pmdec=get("pmdec"), ra_deg=float(ra[i]),
-            dec_deg=float(dec[i]))
-        e = eps[i]
-        sig = get("sigma_m")
-        # padded to a few fixed lengths: the simulation compiles once per length, not per source
-        n_tr = len(e.t)
-        pad = max(128, padded_length(n_tr)) - n_tr
-        sim = simulate_along_scan(jax.random.fold_in(k_sim, i), system,
-                                  *(np.pad(a, (0, pad)) for a in (e.t, e.psi, e.parallax_factor)),
-                                  precision_model=args.precision,
-                                  sigma_mas=None if sig is None else sig / 1000.0)
-        s = jax.tree_util.tree_map(lambda x: float(jnp.asarray(x)), sim.system)
-        sigma = np.asarray(sim.sigma)[:n_tr]
-        sid = int(ids[i])
-        where = f"source {sid}" if n > 1 else "the system"
-        if not (np.isfinite(s.gmag) and np.all(np.isfinite(sigma))):
-            raise InputError(f"{where}: G from the photometry is not finite for m1 = {s.m1:g}, "
-                             f"m2 = {s.m2:g} Msun; give --gmag (or a column 'gmag')")
-        epochs[sid] = Epochs(e.t, e.psi, e.parallax_factor, np.asarray(sim.w)[:n_tr], sigma)
+        sid, e = int(ids[i]), obs.sources[i]
+        epochs[sid] = Epochs(e.t, e.psi, e.parallax_factor, obs.epochs.w[i, :n_tr[i]],
+                             sigma[i])
         positions[sid] = (float(ra[i]), float(dec[i]))
-        o = jax.tree_util.tree_map(float, system_orbits(sim.system))
-        sig_med = float(np.median(sigma)) if n_tr else float("nan")
-        root_n = np.sqrt(n_tr)
-        t = {"m1": s.m1, "m2": s.m2, "distance_pc": s.distance,
-             "parallax_mas": float(parallax_mas(s.distance)), "gmag": s.gmag,
-             "pmra_mas_yr": s.pmra, "pmdec_mas_yr": s.pmdec, "ra_deg": positions[sid][0],
-             "dec_deg": positions[sid][1], "n_transits": n_tr, "sigma_mas": sig_med,
-             "mission": args.mission, "precision": args.precision if sig is None else None,
-             "binary": None, "planet": None, "phi_deg": None}
-        if binary:
-            t["binary"] = {"period_day": s.p_bin, "ecc": s.e_bin, "t_peri_day": s.t_peri_bin,
-                           "inc_deg": np.degrees(s.inc_bin), "node_deg": np.degrees(s.node_bin),
-                           "omega_deg": np.degrees(s.omega_bin), "flux_ratio": s.beta,
-                           "a0_mas": o.binary.a_mas, "snr": o.binary.a_mas * root_n / sig_med}
-        if planet:
-            t["planet"] = {"mass_mj": s.m_planet_mj, "period_day": s.p_planet,
-                           "ecc": s.e_planet, "t_peri_day": s.t_peri_planet,
-                           "inc_deg": np.degrees(s.inc_planet),
-                           "node_deg": np.degrees(s.node_planet),
-                           "omega_deg": np.degrees(s.omega_planet), "a0_mas": o.planet.a_mas,
-                           "snr": o.planet.a_mas * root_n / sig_med}
-        if binary and planet:
-            nb = np.asarray(orbit_normal(s.inc_bin, s.node_bin))
-            npl = np.asarray(orbit_normal(s.inc_planet, s.node_planet))
-            t["phi_deg"] = float(np.degrees(np.arccos(np.clip(nb @ npl, -1.0, 1.0))))
-        truth[sid] = _plain(t)
+        truth[sid] = _plain(_sim_truth(s, signals, i, n_tr[i], sig_med[i], positions[sid],
+                                       args, given_sigma=vals["sigma_m"] is not None))
     return epochs, positions, truth
+
+
+def _sim_systems(vals: dict, ra, dec):
+    """The systems of ``vals`` as one batch (fields (n,), None: drawn); single stars and
+    planet-free systems get placeholder orbits that carry no signal."""
+    import jax.numpy as jnp
+
+    from gaiacbp.astrometry.model import CircumbinarySystem
+
+    def col(name):
+        return None if vals[name] is None else jnp.asarray(vals[name])
+
+    def ang(name):
+        return None if vals[name] is None else jnp.radians(jnp.asarray(vals[name]))
+
+    def given_where(mask, name, placeholder):
+        """``vals[name]`` where ``mask``, ``placeholder`` elsewhere (and where not given)."""
+        x = vals[name]
+        return jnp.asarray(np.where(mask, placeholder if x is None else x, placeholder))
+
+    binary, planet = vals["m2"] > 0, vals["m_planet"] > 0
+    return CircumbinarySystem(
+        m1=col("m1"), m2=col("m2"), p_bin=given_where(binary, "p_bin", 100.0),
+        e_bin=given_where(binary, "e_bin", 0.0), inc_bin=ang("inc_bin"),
+        node_bin=ang("node_bin"), omega_bin=ang("omega_bin"), m_planet_mj=col("m_planet"),
+        p_planet=given_where(planet, "p_planet", 1000.0),
+        e_planet=given_where(planet, "e_planet", 0.0),
+        inc_planet=ang("inc_planet"), node_planet=ang("node_planet"),
+        omega_planet=ang("omega_planet"), distance=col("distance"), gmag=col("gmag"),
+        beta=col("flux_ratio"), delta_g=col("delta_g"), pmra=col("pmra"), pmdec=col("pmdec"),
+        ra_deg=jnp.asarray(ra, float), dec_deg=jnp.asarray(dec, float))
+
+
+def _sim_truth(s, signals: dict, i: int, n_tr: int, sig_med: float, position, args, *,
+               given_sigma: bool) -> dict:
+    """The truth record of simulated system ``i`` (the completed system ``s``, arrays)."""
+    from gaiacbp.physics.orbits import parallax_mas
+
+    binary, planet = s.m2[i] > 0, s.m_planet_mj[i] > 0
+    t = {"m1": s.m1[i], "m2": s.m2[i], "distance_pc": s.distance[i],
+         "parallax_mas": float(parallax_mas(s.distance[i])), "gmag": s.gmag[i],
+         "pmra_mas_yr": s.pmra[i], "pmdec_mas_yr": s.pmdec[i], "ra_deg": position[0],
+         "dec_deg": position[1], "n_transits": int(n_tr), "sigma_mas": sig_med,
+         "mission": args.mission, "precision": None if given_sigma else args.precision,
+         "binary": None, "planet": None, "phi_deg": None}
+    if binary:
+        t["binary"] = {"period_day": s.p_bin[i], "ecc": s.e_bin[i],
+                       "t_peri_day": s.t_peri_bin[i], "inc_deg": np.degrees(s.inc_bin[i]),
+                       "node_deg": np.degrees(s.node_bin[i]),
+                       "omega_deg": np.degrees(s.omega_bin[i]), "flux_ratio": s.beta[i],
+                       "a0_mas": signals["binary_a0_mas"][i], "snr": signals["binary_snr"][i]}
+    if planet:
+        t["planet"] = {"mass_mj": s.m_planet_mj[i], "period_day": s.p_planet[i],
+                       "ecc": s.e_planet[i], "t_peri_day": s.t_peri_planet[i],
+                       "inc_deg": np.degrees(s.inc_planet[i]),
+                       "node_deg": np.degrees(s.node_planet[i]),
+                       "omega_deg": np.degrees(s.omega_planet[i]),
+                       "a0_mas": signals["planet_a0_mas"][i], "snr": signals["planet_snr"][i]}
+    if binary and planet:
+        t["phi_deg"] = signals["phi_deg"][i]
+    return t
 
 
 def _plain(x):
@@ -351,14 +363,86 @@ def cmd_fit(args) -> int:
         for sol, path in zip(sols, _plot_paths(args.plot, ids), strict=True):
             if sol.epochs is not None:
                 plot_epoch_orbits(sol.epochs, sol.linear, sol.orbits, path, labels=sol.labels,
-                                  title=f"source {sol.summary['source_id']}")
-    summaries = [s.summary for s in sols]
+                                  title=f"source {sol.source_id}")
+    summaries = [fit_summary(s) for s in sols]
     if args.json:
         dump(summaries)
         return 0
     for s in summaries:
         _print_summary(s)
     return 0
+
+
+def _host(host) -> dict | None:
+    if not np.isfinite(host.m1_msun):
+        return None
+    return {"m1_msun": float(host.m1_msun),
+            "m2_msun": float(host.m2_msun) if host.is_binary else 0.0}
+
+
+def _orbit(o, mass=None) -> dict | None:
+    """An orbit's JSON; the planet's with its ``mass`` (value, error) [M_J]."""
+    if o is None:
+        return None
+    d = o._asdict()
+    if mass is not None:
+        d["mass_mj"], d["mass_err_mj"] = mass
+    return d
+
+
+def _notes(sol) -> list[str]:
+    """What a reader of a source's solution should know, in words."""
+    from gaiacbp.astrometry.detection import MIN_TRANSITS
+
+    if sol.chi2 is None:
+        return [f"only {sol.n_transits} transits with astrometry; at least {MIN_TRANSITS} are "
+                f"needed: not fitted"]
+    notes = []
+    if sol.hessian_ok is False:
+        notes.append("the Hessian at the best fit is not positive definite: the errors "
+                     "are unreliable")
+    if sol.host.is_binary and not sol.detected:
+        notes.append(f"one orbit (P = {sol.binary.period_day:.4g} d): the binary's "
+                     "photocentre orbit — or, for near-twins (flux ratio ≈ mass ratio), "
+                     "the planet's; delta_chi2_orbit is its significance")
+    if sol.detected:
+        if np.isfinite(sol.host.m_host_msun):
+            if sol.astrometry.parallax_mas <= 0:
+                notes.append("the fitted parallax is not positive: no mass")
+        else:
+            notes.append("no host masses: the orbit in angular units (a0_mas); give "
+                         "--m1/--m2 or --hosts for the planet's mass")
+        if sol.planet.period_day > sol.span_day:
+            notes.append("the planet's period exceeds the data span: period, a0 and mass are "
+                         "only loosely constrained")
+    return notes
+
+
+def fit_summary(sol) -> dict:
+    """The JSON of one source's :class:`~gaiacbp.astrometry.detection.Solution`, the keys of
+    ``gaiacbp epochs fit --json``: ``source_id``, ``n_transits``, ``host`` (``m1_msun``,
+    ``m2_msun``; null: no host masses), ``chi2`` per model, ``reduced_chi2``, ``best_model``,
+    ``delta_chi2_orbit``, ``delta_chi2``, ``threshold_delta_chi2``, ``threshold_err``, ``fap``,
+    ``n_null``, ``detected``, ``astrometry``, ``binary`` and ``planet`` (elements and errors;
+    the planet's with ``mass_mj``, ``mass_err_mj`` [M_J]), ``phi_deg``, ``phi_err_deg`` and the
+    ``notes`` in words. Null where not fitted or not found."""
+    thr = sol.threshold
+    return {
+        "source_id": sol.source_id, "n_transits": sol.n_transits, "host": _host(sol.host),
+        "chi2": None if sol.chi2 is None else sol.chi2._asdict(),
+        "reduced_chi2": sol.reduced_chi2, "best_model": sol.best_model,
+        "delta_chi2_orbit": sol.delta_chi2_orbit, "delta_chi2": sol.delta_chi2,
+        "threshold_delta_chi2": None if thr is None else thr.value,
+        "threshold_err": None if thr is None else thr.err,
+        "fap": None if thr is None else thr.fap, "n_null": 0 if thr is None else thr.n_null,
+        "detected": sol.detected,
+        "astrometry": None if sol.astrometry is None else sol.astrometry._asdict(),
+        "binary": _orbit(sol.binary),
+        "planet": _orbit(sol.planet, (sol.planet_mass_mj, sol.planet_mass_err_mj)),
+        "phi_deg": None if sol.phi_deg is None else list(sol.phi_deg),
+        "phi_err_deg": None if sol.phi_err_deg is None else list(sol.phi_err_deg),
+        "notes": _notes(sol),
+    }
 
 
 def _fmt(x, spec=".4g"):

@@ -22,7 +22,8 @@ def _load(args):
 def cmd_mock(args) -> int:
     import jax
 
-    from gaiacbp.inference.mock import draw_mock, write_mock
+    from gaiacbp.inference.catalogue import write_mock
+    from gaiacbp.inference.mock import draw_mock
 
     out = Path(args.out)
     check_writable(out, folder=True)
@@ -52,8 +53,8 @@ def _epoch_mock(args, model, out: Path) -> int:
     """``gaiacbp mock --level epochs``: the detection list of epoch-level fits."""
     import jax
 
+    from gaiacbp.inference.catalogue import write_mock
     from gaiacbp.inference.epoch_mock import draw_epoch_mock
-    from gaiacbp.inference.mock import write_mock
     from gaiacbp.io import read_table, write_table
 
     if args.threshold is not None:
@@ -97,7 +98,7 @@ def request_cpu_devices(n: int) -> None:
 
 def _truth_for(args):
     """The mock's truth: ``--truth PATH``, else a ``truth.json`` beside the detections file."""
-    from gaiacbp.inference.truth import read_truth
+    from gaiacbp.inference.catalogue import read_truth
 
     if args.truth:
         return read_truth(args.truth), args.truth

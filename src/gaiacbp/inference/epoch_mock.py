@@ -9,9 +9,9 @@ isotropic for the isotropic fraction; circular). Then, transit by transit:
   longest trial period of :func:`gaiacbp.astrometry.fitting.frequency_grid`; the others cannot
   be detected and are not fitted), and a random fraction ``null_fraction`` of the planet-free
   binaries, get a sky position (isotropic), transits from the scanning law over the mission's
-  window (:func:`gaiacbp.astrometry.scanning.transits`, with the DR4 fraction of lost transits),
-  noisy abscissae with the survey's σ_m per transit (:mod:`gaiacbp.astrometry.simulate`) and the
-  cascade fit (:func:`gaiacbp.astrometry.fitting.fit_cascade`);
+  window (with the DR4 fraction of lost transits), noisy abscissae with the survey's σ_m per
+  transit and the cascade fit: the path of the injection–recovery batches
+  (:func:`gaiacbp.astrometry.observe.observe`, :func:`gaiacbp.astrometry.observe.search`);
 * a source is detected by the rule of the P_det table (:func:`gaiacbp.astrometry.injection.
   recovered`): the two-orbit model above the Δχ² ``threshold`` and its inner orbit at the
   binary's known period (within 25 %); its outer orbit is the planet candidate — a planet at an
@@ -21,7 +21,7 @@ isotropic for the isotropic fraction; circular). Then, transit by transit:
   (:func:`gaiacbp.astrometry.posterior.laplace_posterior`, the host's mass with the mock's
   fractional error ``mock.binary_mass_frac_err``) **conditional on the planet's period at
   k × the fitted binary period**, as the population model has it, resampled to the
-  catalogue's sample format (:func:`gaiacbp.astrometry.posterior.detection_table`: mass, Φ
+  catalogue's sample format (:func:`gaiacbp.inference.catalogue.detection_table`: mass, Φ
   (either node candidate) and period samples under the interim prior; the period samples are
   then that one value; :data:`LAPLACE_OVERSAMPLING` Laplace draws per sample).
 
@@ -54,15 +54,15 @@ import jax.numpy as jnp
 import numpy as np
 from astropy.table import QTable
 
-from gaiacbp.astrometry.detection import MIN_TRANSITS, snapped_span
-from gaiacbp.astrometry.epochs import pad_epochs
-from gaiacbp.astrometry.fitting import FitConfig, fit_cascade
-from gaiacbp.astrometry.injection import FIT_CHUNK, recovered
+from gaiacbp.astrometry.detection import snapped_span
+from gaiacbp.astrometry.epochs import EpochBatch
+from gaiacbp.astrometry.fitting import CascadeResult, FitConfig
+from gaiacbp.astrometry.injection import recovered
 from gaiacbp.astrometry.model import CircumbinarySystem
-from gaiacbp.astrometry.posterior import EpochData, detection_table, laplace_posterior
-from gaiacbp.astrometry.scanning import DR4_LOSS_FRACTION, WINDOWS, split_transits, transits
-from gaiacbp.astrometry.simulate import simulate_along_scan
-from gaiacbp.config import ModelConfig
+from gaiacbp.astrometry.observe import FIT_CHUNK, Observation, Search, observe, search
+from gaiacbp.astrometry.posterior import laplace_posterior
+from gaiacbp.astrometry.scanning import DR4_LOSS_FRACTION, WINDOWS
+from gaiacbp.config import ModelConfig, fiducial_params
 from gaiacbp.population.inclination import (
     kappa_from_sigma_deg,
     normal_angles,
@@ -70,12 +70,12 @@ from gaiacbp.population.inclination import (
     sample_fisher_about,
     sample_isotropic,
 )
-from gaiacbp.population.massfunction import quantile
+from gaiacbp.population.massfunction import at_hyperparameters, quantile
 from gaiacbp.yields.pdet import detection_model
 from gaiacbp.yields.selection import detection_levels
 
-from .likelihood import fiducial_params, fixed_population, mass_function
-from .mock import draw_survey, survey_table, truth_model
+from .catalogue import detection_table, survey_table
+from .mock import draw_survey, truth_model
 
 # Laplace draws per catalogue sample: the catalogue's equal-weight samples are resampled from
 # draws weighted by the interim prior, so that most of them are distinct
@@ -86,7 +86,7 @@ def _planets(key, arrays: dict, params: dict, model: ModelConfig) -> dict:
     """Which binaries host a planet, and its true mass, period and orbit normal."""
     n = len(arrays["m1"])
     ks = jax.random.split(key, 5)
-    mf = mass_function(params, fixed_population(model))
+    mf = at_hyperparameters(model.planets.mass_function(), params)
     host = np.asarray(jax.random.uniform(ks[0], (n,)) < params["eta"])
     mass = np.asarray(quantile(jax.random.uniform(ks[1], (n,)), mf))
     z_b = orbit_normal(jnp.asarray(arrays["inc_bin"]), jnp.asarray(arrays["node_bin"]))
@@ -112,91 +112,141 @@ def _within_support(detections, arrays: dict, host_rows, model: ModelConfig) -> 
     return np.any((ms >= lo) & (ms <= p.mass_cap_mj), axis=1)
 
 
-def draw_epoch_mock(model: ModelConfig, key, *, threshold: float, null_fraction: float = 0.1,
-                    n_samples: int = 1000, truth: dict | None = None, keep_epochs: bool = False,
-                    progress: bool = False) -> dict:
-    """An epoch-level mock catalogue (module docstring): ``survey`` and ``detections`` QTables
-    (the formats of :func:`gaiacbp.inference.mock.draw_mock`, the detections with posterior
-    samples), ``truth`` (a dict) and, with ``keep_epochs``, ``epochs`` (a table)."""
-    if model.planets.has_period_law:
-        raise ValueError("epoch-level mocks place planets at the fixed planets.period_ratio")
-    if not 0.0 <= null_fraction <= 1.0:
-        raise ValueError(f"null_fraction = {null_fraction}: expected a fraction in [0, 1]")
-    params = dict(fiducial_params(model) if truth is None else truth)
-    g, mk = model.gaia, model.mock
-    k_s, k_p, k_null, k_sky, k_loss, k_sim, k_post, k_tab = jax.random.split(key, 8)
-    arrays = draw_survey(model, k_s)
-    n = len(arrays["m1"])
-    pl = _planets(k_p, arrays, params, model)
-    window = g.mission if g.mission in WINDOWS else "nominal"
-    start, end = WINDOWS[window]
-    span = snapped_span(end - start)
-    reachable = pl["period"] <= FitConfig().p_max_span * span
-    nulls = ~pl["host"] & (np.asarray(jax.random.uniform(k_null, (n,))) < null_fraction)
-    rows = np.flatnonzero((pl["host"] & reachable) | nulls)
-    ra = np.asarray(jax.random.uniform(k_sky, (n,), minval=0.0, maxval=360.0))
-    dec = np.degrees(np.arcsin(np.asarray(jax.random.uniform(jax.random.fold_in(k_sky, 1), (n,),
+def _sky_positions(key, n: int):
+    """Isotropic sky positions (ra, dec) [deg] of ``n`` binaries."""
+    ra = np.asarray(jax.random.uniform(key, (n,), minval=0.0, maxval=360.0))
+    dec = np.degrees(np.arcsin(np.asarray(jax.random.uniform(jax.random.fold_in(key, 1), (n,),
                                                              minval=-1.0, maxval=1.0))))
-    tr = transits(ra[rows], dec[rows], window=window, loss_fraction=DR4_LOSS_FRACTION,
-                  key=k_loss)
-    epochs = split_transits(tr, len(rows))
-    batch = pad_epochs(epochs)
-    t, psi, f, mask = batch.t, batch.psi, batch.parallax_factor, batch.mask
+    return ra, dec
+
+
+def _fitted_systems(arrays: dict, pl: dict, rows) -> CircumbinarySystem:
+    """The survey binaries ``rows`` with their planets (circular), as simulated."""
     a = {k: jnp.asarray(v[rows]) for k, v in arrays.items()}
-    system = CircumbinarySystem(
+    return CircumbinarySystem(
         m1=a["m1"], m2=a["m2"], p_bin=a["p_bin"], e_bin=a["e_bin"], inc_bin=a["inc_bin"],
         node_bin=a["node_bin"], m_planet_mj=jnp.asarray(pl["mass"][rows]),
         p_planet=jnp.asarray(pl["period"][rows]), e_planet=jnp.zeros(len(rows)),
         inc_planet=jnp.asarray(pl["inc"][rows]), node_planet=jnp.asarray(pl["node"][rows]),
         distance=a["distance"], gmag=a["gmag"], pmra=jnp.zeros(len(rows)),
         pmdec=jnp.zeros(len(rows)))
-    sigma = np.asarray(arrays["sigma_m"])[rows] / 1000.0
-    sim = simulate_along_scan(k_sim, system, t, psi, f, sigma_mas=jnp.asarray(sigma)[:, None])
-    w = np.asarray(sim.w)
-    n_obs = mask.sum(1)
-    fit_ok = n_obs >= MIN_TRANSITS
+
+
+def _take(res: CascadeResult, sub) -> CascadeResult:
+    """The rows ``sub`` of a cascade result (its fits' fields and its own arrays)."""
+    return type(res)(*(type(x)(*(np.asarray(y)[sub] for y in x)) if hasattr(x, "_fields")
+                       else np.asarray(x)[sub] for x in res))
+
+
+def _posterior_detections(key_post, key_tab, obs: Observation, found: Search, det_rows,
+                          host_rows, arrays: dict, ids, model: ModelConfig, *, span: float,
+                          n_samples: int):
+    """The detection table of the detected systems ``det_rows`` (indices into the observed
+    batch; ``host_rows`` their survey rows): conditional Laplace posteriors (module docstring)
+    resampled to ``n_samples`` per detection, those outside the mass support removed. Returns
+    (table, kept: a mask over ``det_rows``, the removed hosts' ids)."""
+    fit_index = {r: i for i, r in enumerate(found.rows)}
+    res_d = _take(found.result, [fit_index[r] for r in det_rows])
+    e = obs.epochs
+    data = EpochBatch(*(np.asarray(x)[det_rows] for x in e))
+    m_bin = np.asarray(arrays["m1"] + arrays["m2"])[host_rows]
+    p_fix = model.planets.period_ratio * np.asarray(res_d.two.period_day)[:, 0]
+    post = laplace_posterior(data, res_d, is_binary=True, m_bin=m_bin,
+                             m_bin_err=model.mock.binary_mass_frac_err * m_bin, key=key_post,
+                             span_day=span, planet_period_day=p_fix,
+                             n_samples=LAPLACE_OVERSAMPLING * n_samples, chunk_size=None)
+    detections = detection_table(post, ids[host_rows], key=key_tab, n_samples=n_samples)
+    inside = _within_support(detections, arrays, host_rows, model)
+    rejected = [str(h) for h in np.asarray(detections["host_id"])[~inside]]
+    return detections[inside], inside, rejected
+
+
+def draw_epoch_mock(model: ModelConfig, key, *, threshold: float, null_fraction: float = 0.1,
+                    n_samples: int = 1000, truth: dict | None = None, keep_epochs: bool = False,
+                    progress: bool = False) -> dict:
+    """An epoch-level mock catalogue (module docstring).
+
+    Parameters
+    ----------
+    model : ModelConfig
+        The forward model (fixed period ratio); its ``mock`` section sets the survey.
+    key : jax.Array
+        PRNG key: every draw of the mock comes from it.
+    threshold : float
+        Detection threshold on the Δχ² of the second orbit.
+    null_fraction : float
+        Fraction of the planet-free binaries that are simulated and fitted (false alarms).
+    n_samples : int
+        Posterior samples per detection.
+    truth : dict, optional
+        The true hyperparameters (default: the model's fiducial ones).
+    keep_epochs : bool
+        Also return the simulated transits of every fitted source.
+    progress : bool
+        Show the cascade's progress bar.
+
+    Returns
+    -------
+    dict
+        ``survey`` and ``detections`` QTables (the formats of
+        :func:`gaiacbp.inference.mock.draw_mock`, the detections with posterior samples),
+        ``truth`` (a dict) and, with ``keep_epochs``, ``epochs`` (an epoch table).
+    """
+    if model.planets.has_period_law:
+        raise ValueError("epoch-level mocks place planets at the fixed planets.period_ratio")
+    if not 0.0 <= null_fraction <= 1.0:
+        raise ValueError(f"null_fraction = {null_fraction}: expected a fraction in [0, 1]")
+    params = dict(fiducial_params(model) if truth is None else truth)
+    k_s, k_p, k_null, k_sky, k_loss, k_sim, k_post, k_tab = jax.random.split(key, 8)
+    arrays = draw_survey(model, k_s)
+    n = len(arrays["m1"])
+    pl = _planets(k_p, arrays, params, model)
+    window = model.gaia.mission if model.gaia.mission in WINDOWS else "nominal"
+    start, end = WINDOWS[window]
+    span = snapped_span(end - start)
+    reachable = pl["period"] <= FitConfig().p_max_span * span
+    nulls = ~pl["host"] & (np.asarray(jax.random.uniform(k_null, (n,))) < null_fraction)
+    rows = np.flatnonzero((pl["host"] & reachable) | nulls)
+    ra, dec = _sky_positions(k_sky, n)
+    obs = observe(k_loss, k_sim, _fitted_systems(arrays, pl, rows), ra[rows], dec[rows],
+                  window=window, loss_fraction=DR4_LOSS_FRACTION,
+                  sigma_m_uas=np.asarray(arrays["sigma_m"])[rows])
+    found = search(obs.epochs, span_day=span, chunk_size=FIT_CHUNK, progress=progress)
     stats = {"dchi2_second": np.full(len(rows), np.nan), "p_inner": np.full(len(rows), np.nan),
              "p_bin": arrays["p_bin"][rows]}
-    res = None
-    if fit_ok.any():
-        ok = np.flatnonzero(fit_ok)
-        res = fit_cascade(t[ok], psi[ok], f[ok], w[ok], np.broadcast_to(sigma[ok, None],
-                                                                         t[ok].shape),
-                          mask[ok], is_binary=True, span_day=span, chunk_size=FIT_CHUNK,
-                          progress=progress)
-        stats["dchi2_second"][ok] = res.delta_chi2_second
-        stats["p_inner"][ok] = res.two.period_day[:, 0]
-    found = recovered(stats, threshold)
-    det_rows = np.flatnonzero(found)  # indices into rows
+    if found.result is not None:
+        stats["dchi2_second"][found.rows] = found.result.delta_chi2_second
+        stats["p_inner"][found.rows] = found.result.two.period_day[:, 0]
+    found_mask = recovered(stats, threshold)
+    det_rows = np.flatnonzero(found_mask)  # indices into rows
     survey = survey_table(arrays)
     ids = np.asarray(survey["id"])
     if det_rows.size:
-        ok_index = {r: i for i, r in enumerate(np.flatnonzero(fit_ok))}
-        sub = [ok_index[r] for r in det_rows]
-        res_d = type(res)(*(type(x)(*(np.asarray(y)[sub] for y in x)) if hasattr(x, "_fields")
-                            else np.asarray(x)[sub] for x in res))
-        data = EpochData(t[det_rows], psi[det_rows], f[det_rows], w[det_rows],
-                         np.broadcast_to(sigma[det_rows, None], t[det_rows].shape),
-                         mask[det_rows])
-        m_bin = np.asarray(arrays["m1"] + arrays["m2"])[rows[det_rows]]
-        n_draws = LAPLACE_OVERSAMPLING * n_samples
-        p_fix = model.planets.period_ratio * np.asarray(res_d.two.period_day)[:, 0]
-        post = laplace_posterior(data, res_d, is_binary=True, m_bin=m_bin,
-                                 m_bin_err=mk.binary_mass_frac_err * m_bin, key=k_post,
-                                 span_day=span, planet_period_day=p_fix,
-                                 n_samples=n_draws, chunk_size=None)
-        detections = detection_table(post, ids[rows[det_rows]], key=k_tab, n_samples=n_samples)
-        inside = _within_support(detections, arrays, rows[det_rows], model)
-        rejected = [str(h) for h in np.asarray(detections["host_id"])[~inside]]
-        detections = detections[inside]
+        detections, inside, rejected = _posterior_detections(
+            k_post, k_tab, obs, found, det_rows, rows[det_rows], arrays, ids, model, span=span,
+            n_samples=n_samples)
         det_rows = det_rows[inside]
     else:
         detections, rejected = QTable(), []
+    out = {"survey": survey, "detections": detections,
+           "truth": _truth_record(model, params, pl, rows, det_rows, found_mask, nulls,
+                                  reachable, ids, rejected, threshold=threshold,
+                                  null_fraction=null_fraction)}
+    if keep_epochs:
+        out["epochs"] = _epochs_table(obs, rows, ra, dec)
+    return out
+
+
+def _truth_record(model, params, pl, rows, det_rows, found, nulls, reachable, ids, rejected, *,
+                  threshold, null_fraction) -> dict:
+    """The mock's ``truth``: the true hyperparameters, the model, the counts and the detected
+    systems' true planets."""
+    n = len(pl["host"])
     hosts_all = int(pl["host"].sum())
     n_null_fit = int(nulls.sum())
     false = found & ~pl["host"][rows]
     true_rows = rows[det_rows]
-    out_truth = {
+    return {
         "hyperparameters": {k: float(v) for k, v in params.items()},
         **truth_model(model), "level": "epochs", "threshold_dchi2": float(threshold),
         "null_fraction": null_fraction, "n_binaries": n, "n_planets": hosts_all,
@@ -209,16 +259,19 @@ def draw_epoch_mock(model: ModelConfig, key, *, threshold: float, null_fraction:
                      "mass_mj": float(pl["mass"][r]), "period_day": float(pl["period"][r]),
                      "phi_deg": float(np.rad2deg(pl["phi"][r]))} for r in true_rows],
     }
-    out = {"survey": survey, "detections": detections, "truth": out_truth}
-    if keep_epochs:
-        from gaiacbp.astrometry.epochs import epochs_table
 
-        src = [int(r) for r in rows]  # source_id = the survey row (id B000123 → 123)
-        out["epochs"] = epochs_table(
-            {s: e._replace(w=w[i, :len(e.t)], sigma=np.full(len(e.t), sigma[i]))
-             for i, (s, e) in enumerate(zip(src, epochs, strict=True))},
-            {s: (float(ra[s]), float(dec[s])) for s in src})
-    return out
+
+def _epochs_table(obs: Observation, rows, ra, dec):
+    """The simulated transits of every fitted source as an epoch table (source_id = the survey
+    row: id B000123 → 123)."""
+    from gaiacbp.astrometry.epochs import epochs_table
+
+    w, sigma = obs.epochs.w, obs.epochs.sigma
+    src = [int(r) for r in rows]
+    return epochs_table(
+        {s: e._replace(w=w[i, :len(e.t)], sigma=np.full(len(e.t), sigma[i, 0]))
+         for i, (s, e) in enumerate(zip(src, obs.sources, strict=True))},
+        {s: (float(ra[s]), float(dec[s])) for s in src})
 
 
 __all__ = ["draw_epoch_mock"]

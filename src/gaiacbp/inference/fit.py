@@ -1,7 +1,7 @@
 """Fitting a detection list: NUTS on the population model, InferenceData, summary, plots.
 
 :func:`fit_catalogue` reads and validates the survey and detections, compresses the survey,
-runs NUTS (:class:`gaiacbp.sampler.NutsSampler`) and returns an ArviZ ``InferenceData``
+runs NUTS (:class:`gaiacbp.inference.sampler.NutsSampler`) and returns an ArviZ ``InferenceData``
 with the groups posterior, sample_stats, prior, prior_predictive, posterior_predictive and
 observed_data. :func:`summarize` gives mean, sd, 90% interval (5% and 95% quantiles), R-hat and
 bulk ESS per sampled hyperparameter, and :func:`health_warnings` the convergence guards
@@ -19,14 +19,9 @@ import numpy as np
 from gaiacbp.config import ModelConfig
 
 from .catalogue import read_detections, read_survey
-from .likelihood import (
-    SAMPLE_ESS_MIN,
-    fixed_population,
-    prepare_data,
-    resolve_priors,
-    sample_effective_sizes,
-    survey_arrays,
-)
+from .data import fixed_population, prepare_data, survey_arrays
+from .likelihood import SAMPLE_ESS_MIN, sample_effective_sizes
+from .numpyro_model import resolve_priors
 from .predictive import (
     batched_expected_yield,
     catalogue_statistics,
@@ -59,7 +54,47 @@ class FitResult:
 def fit_catalogue(detections_path, survey_path, model: ModelConfig, *, chains=None,
                   warmup=None, samples=None, seed=0, progress_bar=True,
                   predictive_draws=None) -> FitResult:
-    """Fit the population model to a detection list; see the module docstring."""
+    """Fit the population model to a detection list; see the module docstring.
+
+    Parameters
+    ----------
+    detections_path : str or pathlib.Path
+        The detection table (ECSV, FITS, or CSV in the documented units: masses [M_J],
+        periods [d], angles [deg]; :func:`gaiacbp.inference.catalogue.read_detections`).
+    survey_path : str or pathlib.Path
+        The survey table (distances [pc], masses [M☉], periods [d], σ_m [µas] or G [mag];
+        :func:`gaiacbp.inference.catalogue.read_survey`).
+    model : gaiacbp.config.ModelConfig
+        The model: priors, fixed population settings, detection model and ``[sampler]``.
+    chains, warmup, samples : int, optional
+        Number of chains, and warm-up and sampling iterations per chain (default: the
+        model's ``[sampler]``).
+    seed : int
+        Seed of the JAX PRNG key (sampling, prior and predictive draws).
+    progress_bar : bool
+        Show NUTS's progress bar.
+    predictive_draws : int, optional
+        Number of prior draws and at most this many thinned posterior draws for the
+        predictive checks (default: ``sampler.predictive_draws``).
+
+    Returns
+    -------
+    FitResult
+        ``idata``: the ArviZ ``InferenceData`` (posterior and prior in the hyperparameters'
+        units: ``mass_max_mj`` [M_J], ``sigma_phi_deg`` [deg], ``eta`` in planets per binary,
+        the slopes dimensionless; the predictive histograms with bins of mass [M_J], period
+        [d] and Φ [deg]); ``names``: the sampled hyperparameters; ``num_steps_mean``: mean
+        leapfrog steps per iteration; ``divergences``: divergent transitions; ``wall_s``: the
+        sampler's wall time [s]; ``sample_diagnostics``: for detections given as posterior
+        samples with a fixed k, :func:`sample_diagnostics` (else None).
+
+    Raises
+    ------
+    gaiacbp.io.InputError
+        If a table cannot be used (missing columns, wrong units, bad values, a host absent
+        from the survey; one line naming the file, row and column), or the data cannot enter
+        the likelihood (:func:`gaiacbp.inference.data.prepare_data`).
+    """
     sm = model.sampler
     chains = chains or sm.chains
     warmup = warmup or sm.warmup
@@ -150,7 +185,24 @@ def _survey_angle(cols: dict, name: str, key) -> np.ndarray:
 
 
 def summarize(idata: az.InferenceData, names: list[str]) -> dict[str, dict[str, float]]:
-    """Per hyperparameter: mean, sd, q05, q95, r_hat, ess_bulk."""
+    """Per hyperparameter: mean, sd, q05, q95, r_hat, ess_bulk.
+
+    Parameters
+    ----------
+    idata : arviz.InferenceData
+        A fit's result (:func:`fit_catalogue`), with a ``posterior`` group.
+    names : list of str
+        The hyperparameters to summarise (e.g. ``FitResult.names``).
+
+    Returns
+    -------
+    dict of str to dict of str to float
+        Per hyperparameter: ``mean``, ``sd`` and the 5 % and 95 % quantiles ``q05``, ``q95``
+        over all chains, in the hyperparameter's units (``mass_max_mj`` [M_J],
+        ``sigma_phi_deg`` [deg], ``eta`` in planets per binary, the slopes dimensionless);
+        ``r_hat`` (dimensionless) and ``ess_bulk`` (bulk effective sample size, a number of
+        draws).
+    """
     out = {}
     for name in names:
         x = idata.posterior[name]
@@ -168,7 +220,25 @@ def summarize(idata: az.InferenceData, names: list[str]) -> dict[str, dict[str, 
 
 def health_warnings(summary: dict, divergences: int, samples: dict | None = None) -> list[str]:
     """The convergence guards and, for sample catalogues, the Monte-Carlo guards of the
-    per-detection sample means, as messages (empty when healthy)."""
+    per-detection sample means, as messages (empty when healthy).
+
+    Parameters
+    ----------
+    summary : dict
+        :func:`summarize`'s output (``r_hat`` and ``ess_bulk`` are read).
+    divergences : int
+        Number of divergent transitions.
+    samples : dict, optional
+        ``FitResult.sample_diagnostics`` (:func:`sample_diagnostics`: effective samples per
+        detection, the Monte-Carlo variance of ln L [nats²]); None: no such guards.
+
+    Returns
+    -------
+    list of str
+        One message per guard that fails: R-hat > :data:`RHAT_MAX`, bulk ESS <
+        :data:`ESS_MIN`, any divergence, detections with fewer than ``floor`` effective
+        samples, a 95th-percentile Monte-Carlo variance of ln L above 1.
+    """
     msgs = []
     if samples is not None and samples["n_below_floor"]:
         msgs.append(f"{samples['n_below_floor']} detections have fewer than {samples['floor']:g} "
@@ -189,6 +259,22 @@ def health_warnings(summary: dict, divergences: int, samples: dict | None = None
 
 
 def print_summary(summary: dict, result: FitResult, file=sys.stdout) -> None:
+    """Print the summary table and the sampler's diagnostics.
+
+    Parameters
+    ----------
+    summary : dict
+        :func:`summarize`'s output: one row per hyperparameter, in its units.
+    result : FitResult
+        The fit (:func:`fit_catalogue`): leapfrog steps per iteration, divergences, wall
+        time [s] and, where present, the posterior-sample diagnostics.
+    file : file-like
+        Where to print (default: standard output).
+
+    Returns
+    -------
+    None
+    """
     w = max([14, *(len(name) for name in summary)])  # period_ratio_slope: 18
     print(f"{'':>{w}} {'mean':>9} {'sd':>9} {'q05':>9} {'q95':>9} {'r_hat':>6} {'ess_bulk':>8}",
           file=file)

@@ -24,7 +24,7 @@ Given true hyperparameters Λ and a PRNG key:
    normal 0.5°, fractional period error 0.002 × 20/(S/N). With ``nodes_resolved = false`` both
    nodes are reported modulo 180°. With ``mock.posterior_samples = S`` > 0 each detection also
    carries S posterior samples of (M_p, Φ) (:func:`_posterior_samples`), the sample format of
-   :mod:`gaiacbp.catalogue`.
+   :mod:`gaiacbp.inference.catalogue`.
 
 With a period-ratio population (``planets.period_ratio_law = "powerlaw"``) the rates are
 λ_j = η C_j, C_j the detected fraction integrated over k (:mod:`gaiacbp.yields.periods`); each
@@ -33,23 +33,21 @@ fraction in t, then its mass above the host's limit at that k, M_lim(k_crit)(k/k
 P_p = k P_bin. The survey carries ``e_bin`` (drawn by the binary population), and posterior
 samples gain ``period_samples`` (N(P^obs, σ_P) above 0, a key of their own).
 
-The same functions draw the posterior-predictive catalogues of :mod:`gaiacbp.predictive`.
+The same functions draw the posterior-predictive catalogues of :mod:`gaiacbp.inference.predictive`.
 Arrays are padded to fixed sizes so that each stage compiles once per size class.
 """
 
 import math
 from functools import partial
-from pathlib import Path
 
-import astropy.units as u
 import jax
 import jax.numpy as jnp
 import numpy as np
 from astropy.table import QTable
 from jax.scipy.special import ndtr, ndtri
 
-from gaiacbp.config import ModelConfig, check_memory
-from gaiacbp.io import write_table
+from gaiacbp.config import MockConfig, ModelConfig, PlanetConfig, fiducial_params
+from gaiacbp.io import check_memory
 from gaiacbp.physics.orbits import planet_signature_uas, snr
 from gaiacbp.physics.photometry import distance_modulus
 from gaiacbp.population.binaries import draw_binaries, draw_distances
@@ -61,14 +59,16 @@ from gaiacbp.population.inclination import (
     sample_fisher_about,
     sample_isotropic,
 )
-from gaiacbp.population.massfunction import cdf, quantile, survival
+from gaiacbp.population.massfunction import at_hyperparameters, cdf, quantile, survival
 from gaiacbp.yields.forecast import survey_sigma_m
 from gaiacbp.yields.pdet import detection_model
 from gaiacbp.yields.periods import (
     PeriodGeometry,
+    compress_period_survey,
     cumulative_fraction,
     detected_fractions,
     period_expected_yield,
+    period_geometry_padded,
     qhat_coefficients,
 )
 from gaiacbp.yields.selection import (
@@ -84,14 +84,7 @@ from gaiacbp.yields.selection import (
     survey_levels_padded,
 )
 
-from .likelihood import (
-    compress_period_survey,
-    fiducial_params,
-    fixed_population,
-    mass_function,
-    period_geometry_padded,
-)
-from .truth import truth_json
+from .catalogue import MOCK_UNITS, survey_table
 
 PAD = 256  # detections are padded to a multiple of this
 # peak memory per survey binary of draw_mock (float64, CPU): the slope of the peak resident set
@@ -103,12 +96,12 @@ def _pad(n: int, unit: int = PAD) -> int:
     return padded_size(n, unit)
 
 
-@partial(jax.jit, static_argnames=("model", "n"))
-def _survey_arrays(key, *, model: ModelConfig, n: int):
-    b, g, mk = model.binaries, model.gaia, model.mock
+@partial(jax.jit, static_argnames=("binaries", "gaia", "r_max_pc", "n"))
+def _survey_arrays(key, *, binaries, gaia, r_max_pc: float, n: int):
+    b, g = binaries, gaia
     k_b, k_d, k_i, k_o = jax.random.split(key, 4)
     bins = draw_binaries(k_b, b, n)
-    d = draw_distances(k_d, mk.r_max_pc, n)
+    d = draw_distances(k_d, r_max_pc, n)
     gmag = bins["abs_g"] + distance_modulus(d)
     return {
         "m1": bins["m1"], "m2": bins["m2"], "p_bin": bins["p_bin"], "distance": d,
@@ -129,7 +122,8 @@ def draw_survey(model: ModelConfig, key) -> dict[str, np.ndarray]:
     check_memory(n_exp * BYTES_PER_BINARY, f"the mock survey would hold ~{n_exp:.3g} binaries",
                  f"mock.r_max_pc = {mk.r_max_pc:g}")
     n = int(jax.random.poisson(k_n, n_exp))
-    arrays = _survey_arrays(k_s, model=model, n=_pad(n, SURVEY_PAD))
+    arrays = _survey_arrays(k_s, binaries=model.binaries, gaia=model.gaia,
+                            r_max_pc=model.mock.r_max_pc, n=_pad(n, SURVEY_PAD))
     return {k: np.asarray(v)[:n] for k, v in arrays.items()}
 
 
@@ -238,9 +232,9 @@ def draw_detected(key, survey: Survey, arrays: dict, params: dict, model: ModelC
     """
     p = model.planets
     sv = padded_survey(survey, arrays, model, levels)
-    mf = mass_function(params, fixed_population(model))
+    mf = at_hyperparameters(model.planets.mass_function(), params)
     k_c, k_p = jax.random.split(key)
-    rate, rate_undetected, period = _rates(params, mf, sv, model)
+    rate, rate_undetected, period = _rates(params, mf, sv, model.planets)
     k_d, k_u = jax.random.split(k_c)
     n_det = jax.random.poisson(k_d, jnp.sum(rate))
     n_undet = jax.random.poisson(k_u, rate_undetected)
@@ -264,10 +258,10 @@ def draw_detected(key, survey: Survey, arrays: dict, params: dict, model: ModelC
     return out
 
 
-def _rates(params: dict, mf, sv: dict, model: ModelConfig):
+def _rates(params: dict, mf, sv: dict, p: PlanetConfig):
     """Detected-planet rates per binary, the expected undetected count, and the period
-    arguments of :func:`_detected_planets` (None for a fixed k)."""
-    p = model.planets
+    arguments of :func:`_detected_planets` (None for a fixed k), for the planet population
+    ``p``."""
     if not p.has_period_law:
         return (*_detection_rates(params["eta"], mf, sv["level_m_lim"], sv["level_weight"],
                                   sv["valid"]), None)
@@ -279,10 +273,10 @@ def _rates(params: dict, mf, sv: dict, model: ModelConfig):
     return rate, undetected, (sv["w"], sv["tau"], gamma, log_span, edges)
 
 
-@partial(jax.jit, static_argnames=("model",))
+@partial(jax.jit, static_argnames=("mock",))
 def _measure_core(key, m_bin, distance, sigma_m, n_meas, mass, period, normal, bnormal, *,
-                  model: ModelConfig):
-    mk = model.mock
+                  mock: MockConfig):
+    mk = mock
     a1p = planet_signature_uas(m_bin, mass, period, distance)
     s_n = snr(a1p, sigma_m, n_meas)
     k_m, k_p, k_n, k_b = jax.random.split(key, 4)
@@ -367,14 +361,14 @@ def measure(key, planets: dict, survey: Survey, model: ModelConfig) -> dict:
         return pad_rows(np.asarray(x)[h], n_pad, value)
 
     out = _measure_core(
-        key, host_col(survey.m_bin), host_col(survey.distance), host_col(survey.sigma_m),
+        key, host_col(survey.m_bin), host_col(survey.distance), host_col(survey.sigma_m_uas),
         host_col(survey.n_meas), pad_rows(planets["mass"], n_pad, 1.0),
         pad_rows(planets["period"], n_pad, 1.0),
         np.concatenate([np.asarray(planets["normal"]).reshape(-1, 3),
                         np.tile(unit, (n_pad - nd, 1))]),
         np.concatenate([np.asarray(planets["binary_normal"]).reshape(-1, 3),
                         np.tile(unit, (n_pad - nd, 1))]),
-        model=model)
+        mock=model.mock)
     order = ("mass", "mass_err", "mass_frac_err_sys", "period", "period_err", "inc_bin",
              "inc_bin_err", "node_bin", "inc_planet", "inc_planet_err", "node_planet", "snr")
     n_post = model.mock.posterior_samples
@@ -395,7 +389,32 @@ def measure(key, planets: dict, survey: Survey, model: ModelConfig) -> dict:
 def padded_survey(survey: Survey, arrays: dict, model: ModelConfig,
                   levels: Levels | None = None) -> dict:
     """The survey's per-binary arrays padded to a multiple of SURVEY_PAD rows (padding rows are
-    inaccessible), for :func:`draw_detected` and :func:`replicate`."""
+    inaccessible), for :func:`draw_detected` and :func:`replicate`.
+
+    Parameters
+    ----------
+    survey : Survey
+        The survey in internal units (masses [M☉], periods [d], distances [pc], σ_m [µas]).
+    arrays : dict
+        The binaries' orientations ``inc_bin``, ``node_bin`` [rad], one per binary (as from
+        :func:`draw_survey`).
+    model : gaiacbp.config.ModelConfig
+        The model: its detection model and planet population.
+    levels : Levels, optional
+        The survey's M_lim,b [M_J] and ΔP_b (:func:`survey_levels`), if already computed;
+        ignored with a period-ratio population.
+
+    Returns
+    -------
+    dict of str to jax.Array
+        Padded to a multiple of :data:`~gaiacbp.yields.selection.SURVEY_PAD` binaries:
+        ``level_m_lim`` [M_J] and ``level_weight`` (dimensionless), each [B, N] (with a
+        period-ratio population: M_lim(k_crit) and 1[τ > 0], B = 1); ``valid`` (False for
+        padding rows); ``inc_bin``, ``node_bin`` [rad]; ``m_bin`` [M☉], ``distance`` [pc],
+        ``sigma_m`` [µas], ``n_meas``, ``p_bin`` [d]; with a period-ratio population also
+        ``k_crit`` (dimensionless), ``w`` = ln M_lim(k_crit) [ln M_J] and ``tau``, the
+        accessible range of t = ln(k/k_crit) (dimensionless; ≤ 0: inaccessible).
+    """
     geom = None
     if model.planets.has_period_law:  # k_crit, w = ln M_lim(k_crit), τ per binary
         geom = period_geometry_padded(survey, model)
@@ -409,22 +428,56 @@ def padded_survey(survey: Survey, arrays: dict, model: ModelConfig,
     cols = {"valid": (np.ones(n, bool), False),
             "inc_bin": (arrays["inc_bin"], 0.0), "node_bin": (arrays["node_bin"], 0.0),
             "m_bin": (survey.m_bin, 1.0), "distance": (survey.distance, 1.0),
-            "sigma_m": (survey.sigma_m, 1.0), "n_meas": (survey.n_meas, 1.0),
+            "sigma_m": (survey.sigma_m_uas, 1.0), "n_meas": (survey.n_meas, 1.0),
             "p_bin": (survey.p_bin, 1.0)}
     if geom is not None:
         cols |= {"k_crit": (geom.k_crit, 4.5), "w": (geom.w, 0.0), "tau": (geom.tau, -1.0)}
     return sv | {k: jnp.asarray(pad_rows(v, n_sv, fill)) for k, (v, fill) in cols.items()}
 
 
-def replicate(key, params: dict, n_det, sv: dict, *, model: ModelConfig, n_pad: int):
+def replicate(key, params: dict, n_det, sv: dict, *, planets: PlanetConfig, mock: MockConfig,
+              n_pad: int):
     """``n_det`` detected planets and their measurements on a padded survey
     (:func:`padded_survey`), jittable and vmappable: drawn by the same functions as
     :func:`draw_detected` and :func:`measure`, in ``n_pad`` ≥ ``n_det`` rows with a mask of the
-    real ones. (The caller draws n_det ~ Poisson(N_exp).) Returns (columns, mask)."""
-    p = model.planets
+    real ones. (The caller draws n_det ~ Poisson(N_exp).) ``planets`` and ``mock`` are the
+    model's sections (``model.planets``, ``model.mock``). Returns (columns, mask).
+
+    Parameters
+    ----------
+    key : jax.Array
+        A JAX PRNG key.
+    params : dict
+        The true hyperparameters by name, scalars: ``eta`` (planets per binary),
+        ``mass_slope`` (a, dimensionless), ``mass_max_mj`` (M_max [M_J]), ``sigma_phi_deg``
+        (σ_Φ [deg]) and, with a period-ratio population, ``period_ratio_slope`` (γ,
+        dimensionless).
+    n_det : int or jax.Array
+        Number of detected planets to draw (≤ ``n_pad``).
+    sv : dict
+        The padded survey (:func:`padded_survey`).
+    planets : gaiacbp.config.PlanetConfig
+        ``model.planets``.
+    mock : gaiacbp.config.MockConfig
+        ``model.mock``, the measurement rules.
+    n_pad : int
+        Number of rows drawn.
+
+    Returns
+    -------
+    columns : dict of str to jax.Array
+        Each of ``n_pad`` rows: ``mass``, ``mass_err`` [M_J], ``mass_frac_err_sys``
+        (dimensionless), ``period``, ``period_err`` [d], ``inc_bin``, ``inc_bin_err``,
+        ``node_bin``, ``inc_planet``, ``inc_planet_err``, ``node_planet`` [deg], ``snr``,
+        ``nodes_resolved`` and, with a period-ratio population, ``ratio``, the measured
+        P/(k_crit P_bin) (dimensionless).
+    mask : jax.Array of bool, shape (n_pad,)
+        True for the ``n_det`` real rows.
+    """
+    p = planets
     k_p, k_m = jax.random.split(key)
-    mf = mass_function(params, fixed_population(model))
-    rate, _, period = _rates(params, mf, sv, model)
+    mf = at_hyperparameters(p.mass_function(), params)
+    rate, _, period = _rates(params, mf, sv, p)
     host, mass, n_p, z_b, t = _detected_planets(
         k_p, n_det, rate, mf, params["sigma_phi_deg"], p.isotropic_fraction,
         (sv["level_m_lim"], sv["level_weight"]), sv["inc_bin"], sv["node_bin"], n_pad=n_pad,
@@ -432,34 +485,11 @@ def replicate(key, params: dict, n_det, sv: dict, *, model: ModelConfig, n_pad: 
     k_true = p.period_ratio if period is None else sv["k_crit"][host] * jnp.exp(t)
     obs = _measure_core(k_m, sv["m_bin"][host], sv["distance"][host], sv["sigma_m"][host],
                         sv["n_meas"][host], mass, k_true * sv["p_bin"][host], n_p, z_b,
-                        model=model)
-    obs["nodes_resolved"] = jnp.full(n_pad, model.mock.nodes_resolved)
+                        mock=mock)
+    obs["nodes_resolved"] = jnp.full(n_pad, mock.nodes_resolved)
     if period is not None:  # measured k/k_crit (the posterior-predictive histogram)
         obs["ratio"] = obs["period"] / (sv["k_crit"][host] * sv["p_bin"][host])
     return obs, jnp.arange(n_pad) < n_det
-
-
-UNITS = {"mass": u.M_jup, "mass_err": u.M_jup, "period": u.day, "period_err": u.day,
-         "inc_bin": u.deg, "inc_bin_err": u.deg, "node_bin": u.deg, "inc_planet": u.deg,
-         "inc_planet_err": u.deg, "node_planet": u.deg, "mass_samples": u.M_jup,
-         "phi_samples": u.deg, "period_samples": u.day}
-
-
-def survey_table(arrays: dict) -> QTable:
-    """The survey table of a mock (ids ``B000000`` …, units) from :func:`draw_survey` arrays."""
-    st = QTable()
-    st["id"] = np.array([f"B{i:06d}" for i in range(len(arrays["m1"]))])
-    st["distance"] = arrays["distance"] * u.pc
-    st["m1"] = arrays["m1"] * u.M_sun
-    st["m2"] = arrays["m2"] * u.M_sun
-    st["p_bin"] = arrays["p_bin"] * u.day
-    st["gmag"] = arrays["gmag"] * u.mag
-    st["sigma_m"] = arrays["sigma_m"] * u.uas
-    st["n_meas"] = arrays["n_meas"].astype(int)
-    st["inc_bin"] = np.rad2deg(arrays["inc_bin"]) * u.deg
-    st["node_bin"] = np.rad2deg(arrays["node_bin"]) * u.deg
-    st["e_bin"] = arrays["e_bin"]
-    return st
 
 
 def truth_model(model: ModelConfig) -> dict:
@@ -481,7 +511,42 @@ def truth_model(model: ModelConfig) -> dict:
 
 
 def draw_mock(model: ModelConfig, key, truth: dict | None = None) -> dict:
-    """Draw a mock catalogue; returns ``survey`` and ``detections`` QTables and ``truth``."""
+    """Draw a mock catalogue; returns ``survey`` and ``detections`` QTables and ``truth``.
+
+    Parameters
+    ----------
+    model : gaiacbp.config.ModelConfig
+        The model: binary population, planet population, detection model and the
+        measurement rules of ``[mock]`` (``mock.r_max_pc`` [pc], ...).
+    key : jax.Array
+        A JAX PRNG key.
+    truth : dict, optional
+        The true hyperparameters by name: ``eta`` (planets per binary), ``mass_slope`` (a,
+        dimensionless), ``mass_max_mj`` (M_max [M_J]), ``sigma_phi_deg`` (σ_Φ [deg]) and,
+        with a period-ratio population, ``period_ratio_slope`` (γ, dimensionless); default:
+        the model's forward-model values (:func:`gaiacbp.config.fiducial_params`).
+
+    Returns
+    -------
+    dict
+        ``survey``: an astropy ``QTable`` with units (:func:`survey_table`: ``id``,
+        ``distance`` [pc], ``m1``, ``m2`` [M☉], ``p_bin`` [d], ``gmag`` [mag], ``sigma_m``
+        [µas], ``n_meas``, ``inc_bin``, ``node_bin`` [deg], ``e_bin``); ``detections``: a
+        ``QTable`` with ``id``, ``host_id``, ``mass``, ``mass_err`` [M_J],
+        ``mass_frac_err_sys``, ``period``, ``period_err`` [d], the orbit angles and their
+        errors [deg], ``snr``, ``nodes_resolved`` and, with ``mock.posterior_samples`` > 0,
+        ``mass_samples`` [M_J], ``phi_samples`` [deg], ``period_samples`` [d]; ``truth``: a
+        dict with the ``hyperparameters``, the model (:func:`truth_model`), ``n_binaries``,
+        ``n_planets``, ``n_detected``, ``n_expected`` (N_exp at the truth) and the detected
+        planets' true values (``mass_mj`` [M_J], ``period_day`` [d], ``phi_deg`` [deg],
+        ``snr``).
+
+    Raises
+    ------
+    gaiacbp.io.InputError
+        If the mock survey would not fit in memory (:func:`gaiacbp.io.check_memory`; the
+        message names ``mock.r_max_pc``).
+    """
     truth = dict(fiducial_params(model) if truth is None else truth)
     p = model.planets
     k_s, k_p, k_m = jax.random.split(key, 3)
@@ -497,9 +562,9 @@ def draw_mock(model: ModelConfig, key, truth: dict | None = None) -> dict:
     dt["id"] = np.array([f"P{i:05d}" for i in range(nd)])
     dt["host_id"] = ids[planets["host"]]
     for k, v in obs.items():
-        dt[k] = v * UNITS[k] if k in UNITS else v
+        dt[k] = v * MOCK_UNITS[k] if k in MOCK_UNITS else v
 
-    mf = mass_function(truth, fixed_population(model))
+    mf = at_hyperparameters(model.planets.mass_function(), truth)
     edges = mass_grid(p.mass_min_mj, p.mass_cap_mj, breaks_mj=(p.mass_turn_mj,))
     if p.has_period_law:  # the likelihood's compressed N_exp
         ps = compress_period_survey(period_geometry_padded(survey, model), model)
@@ -527,24 +592,5 @@ def draw_mock(model: ModelConfig, key, truth: dict | None = None) -> dict:
     return {"survey": st, "detections": dt, "truth": truth_out}
 
 
-def write_mock(mock: dict, out_dir: str | Path) -> list[Path]:
-    """Write ``survey.ecsv``, ``detections.ecsv`` and ``truth.json`` into ``out_dir``.
-
-    ``truth.json`` is strictly valid JSON (:func:`gaiacbp.inference.truth.truth_json`): the
-    true hyperparameters, the fixed population settings (``fixed``), the model file
-    (``model``) and all its settings (``settings``), the counts and the detected planets' true
-    values. JSON has no infinity, so an infinite setting is written as ``null``: above all
-    ``"mass_edge_slope": null`` (in ``fixed`` and as ``planets.mass_edge_slope`` in ``settings``)
-    means a slope of +∞, the hard upper mass edge of the paper's model. Read it back with
-    :func:`gaiacbp.inference.truth.read_truth`, which restores the infinities.
-    """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    write_table(mock["survey"], out / "survey.ecsv")
-    write_table(mock["detections"], out / "detections.ecsv")
-    (out / "truth.json").write_text(truth_json(mock["truth"]))
-    return [out / "survey.ecsv", out / "detections.ecsv", out / "truth.json"]
-
-
 __all__ = ["draw_detected", "draw_mock", "draw_survey", "measure", "padded_survey",
-           "replicate", "survey_of", "survey_table", "truth_model", "write_mock"]
+           "replicate", "survey_of", "truth_model"]

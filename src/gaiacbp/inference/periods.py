@@ -20,8 +20,9 @@ band every t of the window is detectable, below it none. So, with G(a, b) = ∫_
     T_i = G(t_{lo}, t_{hi}) \int_{B_1}^{U_1} f_i\,du
           + \int_{B_0}^{B_1} f_i(u)\, G\big(\tfrac32 (w − u), t_{hi}\big)\, du .
 
-* the first mass integral is the fixed-k model's window (:func:`gaiacbp.likelihood.log_mass_term`:
-  Gauss–Legendre in ln M split at M_turn and M_max) with its lower end at B_1;
+* the first mass integral is the fixed-k model's window
+  (:func:`gaiacbp.inference.likelihood.log_mass_term`: Gauss–Legendre in ln M split at M_turn and
+  M_max) with its lower end at B_1;
 * G(t_lo, t_hi): Gauss–Legendre in t (:data:`N_T` nodes; g is smooth inside its support);
 * the band (only for detections whose band is not empty: those near the detection limit):
   Gauss–Legendre in u split at M_turn, M_max, M^obs and the cut through P^obs
@@ -75,7 +76,8 @@ _CHEB_X, _CHEB_INT = _chebyshev_antiderivative(N_CHEB)
 
 
 class PeriodTerms(NamedTuple):
-    """The period part of the detections (rows aligned with :class:`Detections`)."""
+    """The period part of the detections (rows aligned with
+    :class:`gaiacbp.inference.data.Detections`)."""
 
     t_lo: jax.Array  # period window in t = ln(k/k_crit)
     t_hi: jax.Array

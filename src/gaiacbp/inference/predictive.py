@@ -4,11 +4,11 @@ r"""Prior and posterior predictive checks.
 * :func:`paper_prior_predictive` — the forecast as a prior-predictive check: over the
   forecast's own synthetic population (each sampled binary weighted by the number of real
   binaries it stands for), N_exp(Λ) = η Σ_j w_j S(M_lim,j | Λ) is
-  :func:`gaiacbp.selection.expected_yield` — so at the fiducial point it *is* the forecast's
+  :func:`gaiacbp.yields.selection.expected_yield` — so at the fiducial point it *is* the forecast's
   ``total_detected`` — and the drawn count is Poisson(N_exp). Reports the quantiles and where
   the paper's 516 falls (mid-rank: P(N < 516) + ½ P(N = 516)).
 * :func:`catalogue_statistics` / :func:`posterior_predictive` — replicated catalogues drawn
-  with the mock generator (:mod:`gaiacbp.mock`) on the observed survey at posterior draws,
+  with the mock generator (:mod:`gaiacbp.inference.mock`) on the observed survey at posterior draws,
   summarised as the detected count and histograms of measured mass, period and Φ.
 """
 
@@ -18,30 +18,48 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from gaiacbp.config import BASE_HYPERPARAMETERS, ModelConfig
+from gaiacbp.config import BASE_HYPERPARAMETERS, ModelConfig, fiducial_params, model_hyperparameters
 from gaiacbp.population.inclination import mutual_inclination_candidates
+from gaiacbp.population.massfunction import at_hyperparameters
 from gaiacbp.population.periods import min_critical_ratio
 from gaiacbp.yields.forecast import forecast_edges, run_forecast
-from gaiacbp.yields.periods import PeriodGeometry, PeriodSurvey, period_expected_yield
+from gaiacbp.yields.periods import (
+    PeriodGeometry,
+    PeriodSurvey,
+    compress_period_survey,
+    period_expected_yield,
+)
 from gaiacbp.yields.selection import Levels, compress_levels, expected_yield, padded_size
 
-from .likelihood import (
-    compress_period_survey,
-    fiducial_params,
-    fixed_population,
-    mass_function,
-    model_hyperparameters,
-    prior_distribution,
-    resolve_priors,
-)
+from .data import fixed_population
 from .mock import PAD, padded_survey, replicate
+from .numpyro_model import prior_distribution, resolve_priors
 
 PAPER_TOTAL = 516.0  # Sahlmann et al. (2015), Table 1: detections within 200 pc
 
 
 def sample_prior(key, model: ModelConfig, n: int) -> dict[str, np.ndarray]:
     """``n`` draws of every hyperparameter from its prior (fixed ones repeated). The four of
-    the fixed-k model use the keys they always had; γ (``period_ratio_slope``) one folded in."""
+    the fixed-k model use the keys they always had; γ (``period_ratio_slope``) one folded in.
+
+    Parameters
+    ----------
+    key : jax.Array
+        A JAX PRNG key.
+    model : gaiacbp.config.ModelConfig
+        The model whose priors are drawn from (:func:`gaiacbp.inference.numpyro_model.
+        resolve_priors`).
+    n : int
+        Number of draws.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        Per hyperparameter of the model, shape (n,): ``eta`` (planets per binary),
+        ``mass_slope`` (a, dimensionless), ``mass_max_mj`` (M_max [M_J]),
+        ``sigma_phi_deg`` (σ_Φ [deg]) and, with a period-ratio population,
+        ``period_ratio_slope`` (γ, dimensionless).
+    """
     out = {}
     names = model_hyperparameters(model)
     keys = list(jax.random.split(key, len(BASE_HYPERPARAMETERS)))
@@ -58,8 +76,8 @@ def sample_prior(key, model: ModelConfig, n: int) -> dict[str, np.ndarray]:
 @jax.jit
 def _batched_yield(cs, eta, slope, m_max, fixed):
     def one(e, a, m):
-        return expected_yield(cs, e, mass_function({"mass_slope": a, "mass_max_mj": m},
-                                                   fixed))[0]
+        return expected_yield(cs, e, at_hyperparameters(fixed.mass_function,
+                                                        {"mass_slope": a, "mass_max_mj": m}))[0]
 
     return jax.vmap(one)(eta, slope, m_max)
 
@@ -67,8 +85,8 @@ def _batched_yield(cs, eta, slope, m_max, fixed):
 @jax.jit
 def _batched_period_yield(ps, eta, slope, m_max, gamma, fixed):
     def one(e, a, m, g):
-        return period_expected_yield(ps, e, mass_function({"mass_slope": a, "mass_max_mj": m},
-                                                          fixed), g)
+        return period_expected_yield(ps, e, at_hyperparameters(
+            fixed.mass_function, {"mass_slope": a, "mass_max_mj": m}), g)
 
     return jax.lax.map(lambda x: one(*x), (eta, slope, m_max, gamma), batch_size=64)
 
@@ -93,7 +111,37 @@ def mid_rank_quantile(samples: np.ndarray, value: float) -> float:
 
 
 def paper_prior_predictive(model: ModelConfig, *, draws: int = 2000, seed: int = 0) -> dict:
-    """The forecast's population under the prior: expected and drawn detection counts."""
+    """The forecast's population under the prior: expected and drawn detection counts.
+
+    Parameters
+    ----------
+    model : gaiacbp.config.ModelConfig
+        The model: its forecast (:func:`gaiacbp.yields.forecast.run_forecast`) and priors.
+    draws : int
+        Number of prior draws.
+    seed : int
+        Seed of the JAX PRNG key of the prior and Poisson draws.
+
+    Returns
+    -------
+    dict
+        ``fiducial_expected``: N_exp at the forward model's hyperparameters;
+        ``forecast_total_detected``: the forecast's total; ``quantiles`` and
+        ``expected_quantiles``: the 5 %, 50 % and 95 % quantiles (keys ``"0.05"``,
+        ``"0.5"``, ``"0.95"``) of the drawn and of the expected counts;
+        ``paper_516_quantile``: the mid-rank of :data:`PAPER_TOTAL` among the drawn counts (a
+        probability); ``n_expected``, ``n_drawn``: the counts per draw, shape (draws,);
+        ``prior``: the hyperparameter draws (:func:`sample_prior`). Counts are numbers of
+        detected planets.
+
+    Raises
+    ------
+    gaiacbp.io.InputError
+        If the forecast's sample would not fit in memory
+        (:func:`gaiacbp.yields.forecast.check_forecast_memory`).
+    ValueError
+        If no binary of the model is accessible (no planet period fits in the mission).
+    """
     fc, sample = run_forecast(model, return_sample=True)
     weights = (fc.n_bin_acc / fc.n_sample)[sample["shell"]]
     if model.planets.has_period_law:  # the same population, compressed for the k integral
@@ -176,7 +224,26 @@ def _statistics(cols: dict, weight, edges: dict) -> dict:
 
 def catalogue_statistics(cols: dict, edges: dict) -> dict[str, np.ndarray]:
     """Count and histograms (mass, period, Φ with ½ weight per candidate, and the measured
-    k/k_crit, column ``ratio``, with a period-ratio population) of a catalogue."""
+    k/k_crit, column ``ratio``, with a period-ratio population) of a catalogue.
+
+    Parameters
+    ----------
+    cols : dict of array_like
+        Detection columns, one entry per detection, as plain numbers: ``mass`` [M_J],
+        ``period`` [d], and ``phi`` [deg] or the orbit angles ``inc_bin``, ``node_bin``,
+        ``inc_planet``, ``node_planet`` [deg] with ``nodes_resolved``; ``ratio``
+        (dimensionless) where ``edges`` has it.
+    edges : dict of str to numpy.ndarray
+        Bin edges (:func:`histogram_edges`): ``mass`` [M_J], ``period`` [d], ``phi`` [deg]
+        and, with a period-ratio population, ``ratio`` (dimensionless).
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        ``n_detected`` (the number of detections) and the counts per bin ``hist_mass``,
+        ``hist_period``, ``hist_phi`` (each candidate Φ with weight ½) and, where ``edges``
+        has ``ratio``, ``hist_ratio``.
+    """
     n = len(cols["mass"])
     stats = _statistics({k: jnp.asarray(v) for k, v in cols.items()
                          if k in ("mass", "period", "phi", "inc_bin", "node_bin", "inc_planet",
@@ -185,10 +252,10 @@ def catalogue_statistics(cols: dict, edges: dict) -> dict[str, np.ndarray]:
     return {k: np.asarray(v) for k, v in stats.items()}
 
 
-@partial(jax.jit, static_argnames=("model", "n_pad", "batch"))
-def _replicate_statistics(keys, params, n_det, sv, edges, *, model, n_pad, batch):
+@partial(jax.jit, static_argnames=("planets", "mock", "n_pad", "batch"))
+def _replicate_statistics(keys, params, n_det, sv, edges, *, planets, mock, n_pad, batch):
     def one(a):
-        obs, mask = replicate(a[0], a[1], a[2], sv, model=model, n_pad=n_pad)
+        obs, mask = replicate(a[0], a[1], a[2], sv, planets=planets, mock=mock, n_pad=n_pad)
         return _statistics(obs, mask.astype(float), edges)
 
     return jax.lax.map(one, (keys, params, n_det), batch_size=batch)
@@ -200,7 +267,36 @@ def posterior_predictive(key, draws: dict, survey, cs, arrays: dict, model: Mode
 
     ``cs`` is the survey compressed (``PopulationData.survey``): each replicate's count is
     Poisson(N_exp) with N_exp from :func:`batched_expected_yield`; then one compiled pass draws
-    and summarises the replicates, ``batch`` at a time (:func:`gaiacbp.mock.replicate`).
+    and summarises the replicates, ``batch`` at a time (:func:`gaiacbp.inference.mock.replicate`).
+
+    Parameters
+    ----------
+    key : jax.Array
+        A JAX PRNG key.
+    draws : dict of str to array_like
+        Posterior draws of every hyperparameter of the model (fixed ones too), each of shape
+        (n,): ``eta`` (planets per binary), ``mass_slope`` (dimensionless), ``mass_max_mj``
+        [M_J], ``sigma_phi_deg`` [deg] and, with a period-ratio population,
+        ``period_ratio_slope`` (dimensionless).
+    survey : gaiacbp.yields.selection.Survey
+        The observed survey in internal units (masses [M☉], periods [d], distances [pc],
+        σ_m [µas]).
+    cs : gaiacbp.yields.selection.CompressedSurvey or gaiacbp.yields.periods.PeriodSurvey
+        The same survey compressed (``PopulationData.survey``).
+    arrays : dict
+        The binaries' orientations ``inc_bin``, ``node_bin`` [rad], one per binary.
+    model : gaiacbp.config.ModelConfig
+        The model: planet population and measurement rules (``[mock]``).
+    edges : dict of str to numpy.ndarray
+        Bin edges (:func:`histogram_edges`: mass [M_J], period [d], Φ [deg], ratio).
+    batch : int
+        Replicates drawn per step of the compiled loop.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        :func:`catalogue_statistics`' keys, each with a leading axis of length n (one
+        replicate per draw): ``n_detected`` and the counts per bin.
     """
     sv = padded_survey(survey, arrays, model)
     n = len(draws["eta"])
@@ -211,7 +307,8 @@ def posterior_predictive(key, draws: dict, survey, cs, arrays: dict, model: Mode
     n_pad = padded_size(int(jnp.max(n_det)), PAD)
     stats = _replicate_statistics(jax.random.split(k_r, n), params, n_det, sv,
                                   {k: jnp.asarray(e) for k, e in edges.items()},
-                                  model=model, n_pad=n_pad, batch=max(1, min(batch, n)))
+                                  planets=model.planets, mock=model.mock, n_pad=n_pad,
+                                  batch=max(1, min(batch, n)))
     return {k: np.asarray(v) for k, v in stats.items()}
 
 

@@ -27,7 +27,8 @@ from numpyro.infer import NUTS
 
 from gaiacbp.config import ModelConfig
 
-from .likelihood import fixed_population, population_model, resolve_priors
+from .data import fixed_population
+from .numpyro_model import population_model, resolve_priors
 
 
 @dataclass
@@ -46,7 +47,21 @@ class NutsResult:
 
 
 class NutsSampler:
-    """NUTS for ``model``'s population model with the data as the only argument."""
+    """NUTS for ``model``'s population model with the data as the only argument.
+
+    Parameters
+    ----------
+    model : gaiacbp.config.ModelConfig
+        The model: priors, fixed population settings and the kernel's ``[sampler]``
+        settings (dense mass matrix, target acceptance, maximum tree depth).
+    chains : int
+        Number of chains (in parallel with a JAX device per chain, else vectorised).
+    warmup, samples : int
+        Warm-up and sampling iterations per chain.
+    chunk : int
+        Longest run of iterations per compiled call (the length used is the largest
+        divisor of both phases up to this).
+    """
 
     def __init__(self, model: ModelConfig, *, chains: int, warmup: int, samples: int,
                  chunk: int = 100):
@@ -78,7 +93,28 @@ class NutsSampler:
         return jax.lax.scan(step, state, None, length=self.chunk)
 
     def run(self, key, data, *, progress: bool | None = None) -> NutsResult:
-        """Warm-up and sampling on prepared data (:func:`gaiacbp.likelihood.prepare_data`)."""
+        """Warm-up and sampling on prepared data (:func:`gaiacbp.inference.data.prepare_data`).
+
+        Parameters
+        ----------
+        key : jax.Array
+            A JAX PRNG key (split into one per chain).
+        data : PopulationData
+            The compressed survey and the detections; data of the same padded shapes reuse
+            the compiled functions.
+        progress : bool, optional
+            Show a progress bar (default: when standard error is a terminal).
+
+        Returns
+        -------
+        NutsResult
+            ``samples``: per site (the hyperparameters in their units: ``mass_max_mj``
+            [M_J], ``sigma_phi_deg`` [deg], ``eta`` in planets per binary, the slopes
+            dimensionless; and ``n_expected``, N_exp), the constrained draws, [chain, draw];
+            ``stats``: ``diverging``, ``n_steps``, ``tree_depth``, ``step_size``,
+            ``acceptance_rate``, ``energy``, ``lp``, each [chain, draw]; ``wall_s``: the wall
+            time of the run, compilation included [s].
+        """
         t0 = time.perf_counter()
         if progress is None:
             progress = sys.stderr.isatty()

@@ -6,8 +6,9 @@ JSON has no infinity or NaN (Python's ``Infinity`` is rejected by strict readers
 ``truth.json`` a ``null`` where a number belongs is an infinite setting: ``"mass_edge_slope":
 null`` is a slope of +∞ above M_max, the hard upper mass edge of the paper's model
 (``models/sahlmann2015.toml``). Optional settings left unset (``gaia.duration_yr``,
-``gaia.n_meas``: from the mission) are ``null`` as well; :func:`read_truth` tells the two apart
-by the settings schema and restores the infinities.
+``gaia.n_meas``: from the mission) are ``null`` as well;
+:func:`gaiacbp.inference.catalogue.read_truth` tells the two apart by the settings schema and
+restores the infinities.
 
 :func:`model_mismatches` lists where the model that drew the mock and the model of a fit differ
 in what the fit holds fixed — the population settings that are not sampled (``planets.*``), the
@@ -18,14 +19,12 @@ at 30 M_J) and fitted with the soft edge of ``models/inference/default.toml`` (d
 above M_max) recovers M_max a few per cent low, with a 90% interval that can exclude the truth.
 """
 
-import json
 import math
-from pathlib import Path
 
-from gaiacbp.config import HYPERPARAMETERS, SCHEMA, ConfigError, ModelConfig, PlanetConfig, build
-from gaiacbp.io import InputError, dumps_json
+from gaiacbp.config import HYPERPARAMETERS, ConfigError, ModelConfig, PlanetConfig, build
+from gaiacbp.io import dumps_json
 
-from .likelihood import resolve_priors
+from .numpyro_model import resolve_priors
 
 # the setting of the forward model that holds each hyperparameter's value (where it is not
 # planets.<name>)
@@ -38,34 +37,6 @@ HYPERPARAMETER_SETTINGS: dict[str, str] = {
 def truth_json(truth: dict) -> str:
     """``truth.json`` text: strictly valid JSON, infinities as ``null``."""
     return dumps_json(truth, indent=1)
-
-
-def _null_is_infinite(key: str) -> bool:
-    sec, _, name = key.partition(".")
-    s = SCHEMA.get(sec, {}).get(name)
-    return s is not None and s.kind is float and not s.optional
-
-
-def read_truth(path: str | Path) -> dict:
-    """Read a mock's ``truth.json``; ``null`` settings that cannot be unset become ``inf``."""
-    p = Path(path)
-    if not p.is_file():
-        raise InputError(f"{p}: file not found")
-    try:
-        data = json.loads(p.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(f"{p}: not valid JSON ({str(exc).splitlines()[0]})") from None
-    if not isinstance(data, dict) or not isinstance(data.get("hyperparameters"), dict):
-        raise InputError(f"{p}: not a mock's truth.json (no 'hyperparameters')")
-    settings = data.get("settings") or {}
-    for key, v in settings.items():
-        if v is None and _null_is_infinite(key):
-            settings[key] = math.inf
-    fixed = data.get("fixed") or {}
-    for key, v in fixed.items():  # the fixed population settings: numbers, none optional
-        if v is None:
-            fixed[key] = math.inf
-    return data
 
 
 def _same(a, b) -> bool:
@@ -90,8 +61,9 @@ def _fixed_of(model: ModelConfig) -> dict:
 
 
 def model_mismatches(truth: dict, model: ModelConfig) -> list[str]:
-    """Where the mock of ``truth`` (from :func:`read_truth`) and a fit under ``model`` differ in
-    what the fit holds fixed; one short phrase each (see the module docstring)."""
+    """Where the mock of ``truth`` (from :func:`gaiacbp.inference.catalogue.read_truth`) and a fit
+    under ``model`` differ in what the fit holds fixed; one short phrase each (see the module
+    docstring)."""
     msgs = []
     if truth.get("settings"):
         try:
@@ -126,5 +98,4 @@ def mismatch_warning(truth: dict, model: ModelConfig, where: str = "truth.json")
             + "; ".join(msgs) + ". The posterior answers the fit's model and can miss the truth")
 
 
-__all__ = ["HYPERPARAMETER_SETTINGS", "mismatch_warning", "model_mismatches", "read_truth",
-           "truth_json"]
+__all__ = ["HYPERPARAMETER_SETTINGS", "mismatch_warning", "model_mismatches", "truth_json"]

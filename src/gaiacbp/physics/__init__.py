@@ -10,6 +10,7 @@ nothing of gaiacbp but ``io`` (input errors) and ``_jax``.
 
 from . import constants
 from .orbits import (
+    SNR_THRESHOLD,
     au_to_uas,
     binary_signals,
     fractional_mass,
@@ -48,6 +49,7 @@ from .stability import holman_wiegert_ac, holman_wiegert_period_ratio, p_crit_pa
 from .systems import binary_view, detection_limits, system_view
 
 __all__ = [
+    "SNR_THRESHOLD",
     "MISSIONS", "PRECISION_MODELS", "Mission", "abs_vmag", "add_magnitudes", "au_to_uas",
     "binary_photometry", "binary_signals", "binary_view", "colour_factor", "constants",
     "detection_limits", "distance_modulus", "flux_ratio_from_delta_mag", "fractional_mass",

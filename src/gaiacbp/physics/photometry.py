@@ -69,7 +69,18 @@ def _quadratic_root(c2, c1, c0, logm):
 
 
 def abs_vmag(mass):
-    """Absolute V magnitude of a main-sequence star of ``mass`` [M☉] (Henry & McCarthy 1993)."""
+    """Absolute V magnitude of a main-sequence star of ``mass`` [M☉] (Henry & McCarthy 1993).
+
+    Parameters
+    ----------
+    mass : float or array
+        Stellar mass [M☉], clipped to [0.08, 2.0] M☉.
+
+    Returns
+    -------
+    float or array
+        Absolute V magnitude M_V [mag].
+    """
     m = jnp.clip(as_float(mass), *HM93_MASS_RANGE)
     logm = jnp.log10(m)
     high = _quadratic_root(*HM93_HIGH, logm)
@@ -80,37 +91,103 @@ def abs_vmag(mass):
 
 
 def vi_colour(mass):
-    """Main-sequence V−I_C of a star of ``mass`` [M☉] (Pecaut & Mamajek 2013, interpolated)."""
+    """Main-sequence V−I_C of a star of ``mass`` [M☉] (Pecaut & Mamajek 2013, interpolated).
+
+    Parameters
+    ----------
+    mass : float or array
+        Stellar mass [M☉], clipped to [0.08, 2.0] M☉.
+
+    Returns
+    -------
+    float or array
+        V − I_C [mag].
+    """
     logm = jnp.log10(jnp.clip(as_float(mass), HM93_MASS_RANGE[0], HM93_MASS_RANGE[1]))
     return jnp.interp(logm, jnp.log10(jnp.asarray(PM13_MASS)), jnp.asarray(PM13_VI))
 
 
 def g_minus_v(vi):
-    """G − V from V − I_C (Jordi et al. 2010)."""
+    """G − V from V − I_C (Jordi et al. 2010).
+
+    Parameters
+    ----------
+    vi : float or array
+        Colour V − I_C [mag].
+
+    Returns
+    -------
+    float or array
+        G − V [mag].
+    """
     x = as_float(vi)
     a0, a1, a2, a3 = JORDI2010_G_V
     return a0 + x * (a1 + x * (a2 + x * a3))
 
 
 def add_magnitudes(m1, m2):
-    """Magnitude of the combined light of two sources of magnitudes ``m1`` and ``m2``."""
+    """Magnitude of the combined light of two sources of magnitudes ``m1`` and ``m2``.
+
+    Parameters
+    ----------
+    m1, m2 : float or array
+        Magnitudes of the two sources in one band [mag] (not masses).
+
+    Returns
+    -------
+    float or array
+        Magnitude of their combined light [mag].
+    """
     m1, m2 = as_float(m1), as_float(m2)
     lo = jnp.minimum(m1, m2)
     return lo - 2.5 * jnp.log10(1.0 + 10.0 ** (-0.4 * jnp.abs(m1 - m2)))
 
 
 def flux_ratio_from_delta_mag(delta_mag):
-    """β = L2/(L1+L2) = 1/(1 + 10^{0.4 ΔG}) for ΔG = G2 − G1."""
+    """β = L2/(L1+L2) = 1/(1 + 10^{0.4 ΔG}) for ΔG = G2 − G1.
+
+    Parameters
+    ----------
+    delta_mag : float or array
+        Magnitude difference ΔG = G2 − G1 [mag].
+
+    Returns
+    -------
+    float or array
+        Fractional luminosity β (dimensionless).
+    """
     return 1.0 / (1.0 + 10.0 ** (0.4 * as_float(delta_mag)))
 
 
 def distance_modulus(distance_pc):
-    """5 log10(d / 10 pc)."""
+    """5 log10(d / 10 pc).
+
+    Parameters
+    ----------
+    distance_pc : float or array
+        Distance [pc].
+
+    Returns
+    -------
+    float or array
+        Distance modulus [mag] (apparent minus absolute magnitude).
+    """
     return 5.0 * jnp.log10(as_float(distance_pc) / 10.0)
 
 
 def star_photometry(mass):
-    """Absolute (M_V, M_I, M_G) of a main-sequence star of ``mass`` [M☉]."""
+    """Absolute (M_V, M_I, M_G) of a main-sequence star of ``mass`` [M☉].
+
+    Parameters
+    ----------
+    mass : float or array
+        Stellar mass [M☉], clipped to [0.08, 2.0] M☉.
+
+    Returns
+    -------
+    tuple of float or array
+        (M_V, M_I, M_G): absolute V, I_C and G magnitudes [mag].
+    """
     mv = abs_vmag(mass)
     vi = vi_colour(mass)
     return mv, mv - vi, mv + g_minus_v(vi)
@@ -121,6 +198,17 @@ def binary_photometry(m1, m2):
 
     Returns a dict with the system's absolute ``G``, ``V`` and colour ``VI``, and the
     component difference ``delta_g`` = G2 − G1 and fractional luminosity ``beta``.
+
+    Parameters
+    ----------
+    m1, m2 : float or array
+        Component masses [M☉], each clipped to [0.08, 2.0] M☉ for its photometry.
+
+    Returns
+    -------
+    dict
+        ``G`` and ``V``: absolute magnitudes of the combined light [mag]; ``VI``: its V − I_C
+        [mag]; ``delta_g`` = G2 − G1 [mag]; ``beta`` = L2/(L1+L2) in G (dimensionless).
     """
     v1, i1, g1 = star_photometry(m1)
     v2, i2, g2 = star_photometry(m2)

@@ -62,7 +62,18 @@ def _z(g):
 
 
 def colour_factor(vi):
-    """Colour term c(V−I) of the paper2015 model (dimensionless); ``vi=None`` gives 1."""
+    """Colour term c(V−I) of the paper2015 model (dimensionless); ``vi=None`` gives 1.
+
+    Parameters
+    ----------
+    vi : float, array or None
+        Colour V − I_C [mag].
+
+    Returns
+    -------
+    float or array
+        c(V−I) = 0.986 + 0.014 (V−I) (dimensionless).
+    """
     if vi is None:
         return as_float(1.0)
     c0, c1 = PAPER2015_COLOUR
@@ -70,20 +81,55 @@ def colour_factor(vi):
 
 
 def sigma_paper2015(g, vi=None):
-    """σ_m [µas] of the paper2015 model at G magnitude ``g`` (colour term if ``vi`` is given)."""
+    """σ_m [µas] of the paper2015 model at G magnitude ``g`` (colour term if ``vi`` is given).
+
+    Parameters
+    ----------
+    g : float or array
+        Apparent G magnitude [mag]; held at the floor G = 12 where brighter.
+    vi : float, array or None, optional
+        Colour V − I_C [mag] of the colour term; None (default): c = 1.
+
+    Returns
+    -------
+    float or array
+        σ_m [µas] per field-of-view transit.
+    """
     z = _z(g)
     p0, p1, p2 = PAPER2015_POLY
     return PAPER2015_K * jnp.sqrt(p0 + p1 * z + p2 * z * z) * colour_factor(vi)
 
 
 def sigma_dr3_empirical(g):
-    """σ_m [µas] per transit from the Holl et al. (2023) EDR3-adjusted per-CCD precision."""
+    """σ_m [µas] per transit from the Holl et al. (2023) EDR3-adjusted per-CCD precision.
+
+    Parameters
+    ----------
+    g : float or array
+        Apparent G magnitude [mag]; the precision is held constant outside 4 ≤ G ≤ 20.
+
+    Returns
+    -------
+    float or array
+        σ_m [µas] per transit, σ_CCD / √8.
+    """
     per_ccd = jnp.interp(as_float(g), jnp.asarray(HOLL2023_G), jnp.asarray(HOLL2023_SIGMA_CCD_MAS))
     return per_ccd * 1000.0 / jnp.sqrt(float(CCDS_PER_TRANSIT))
 
 
 def sigma_perryman2014(g):
-    """σ_fov [µas] per field crossing of Perryman et al. (2014)."""
+    """σ_fov [µas] per field crossing of Perryman et al. (2014).
+
+    Parameters
+    ----------
+    g : float or array
+        Apparent G magnitude [mag]; held at G = 12 where brighter.
+
+    Returns
+    -------
+    float or array
+        σ_fov [µas].
+    """
     z = _z(g)
     a, b = PERRYMAN2014_ETA
     var_eta = a * z + b * z * z
@@ -95,6 +141,28 @@ def sigma_m(g, vi=None, *, model: str = "paper2015", scale: float = 1.0):
 
     ``vi`` (V−I_C) is used by the ``paper2015`` colour term only. Unknown names raise
     ``ValueError`` naming the valid choices.
+
+    Parameters
+    ----------
+    g : float or array
+        Apparent G magnitude [mag].
+    vi : float, array or None, optional
+        Colour V − I_C [mag]; None (default): no colour term.
+    model : str, optional
+        One of :data:`PRECISION_MODELS`: ``"paper2015"`` (default), ``"dr3_empirical"`` or
+        ``"perryman2014"``.
+    scale : float, optional
+        Dimensionless factor on σ_m (``gaia.precision_scale`` of a model file; default 1).
+
+    Returns
+    -------
+    float or array
+        σ_m [µas] per field-of-view transit.
+
+    Raises
+    ------
+    ValueError
+        If ``model`` is not one of :data:`PRECISION_MODELS`.
     """
     if model == "paper2015":
         sig = sigma_paper2015(g, vi)
@@ -126,7 +194,18 @@ N_MEAS_PER_5YR: int = 70  # Sahlmann et al. (2015): 70 field-of-view transits in
 
 
 def scaled_n_meas(duration_yr: float) -> int:
-    """Number of measurements for a mission of ``duration_yr`` at 70 per 5 years."""
+    """Number of measurements for a mission of ``duration_yr`` at 70 per 5 years.
+
+    Parameters
+    ----------
+    duration_yr : float
+        Mission length [yr].
+
+    Returns
+    -------
+    int
+        N_m, rounded to the nearest integer.
+    """
     return int(round(N_MEAS_PER_5YR * duration_yr / 5.0))
 
 
@@ -141,7 +220,23 @@ MISSIONS: dict[str, Mission] = {
 
 
 def get_mission(name: str) -> Mission:
-    """The named :class:`Mission`; ``ValueError`` naming the valid choices otherwise."""
+    """The named :class:`Mission`; ``ValueError`` naming the valid choices otherwise.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`MISSIONS`: ``"nominal"``, ``"dr4"`` or ``"dr5"``.
+
+    Returns
+    -------
+    Mission
+        Its ``duration_yr`` [yr] and ``n_meas``.
+
+    Raises
+    ------
+    ValueError
+        If ``name`` is not a key of :data:`MISSIONS`.
+    """
     try:
         return MISSIONS[name]
     except KeyError:

@@ -1,8 +1,9 @@
 """The Gaia view of one circumbinary system, one binary, or a detection-limit curve.
 
 These are the per-system calculators behind ``gaiacbp system``, ``gaiacbp binary`` and
-``gaiacbp limits``: thin compositions of :mod:`gaiacbp.precision`, :mod:`gaiacbp.photometry`,
-:mod:`gaiacbp.orbits` and :mod:`gaiacbp.stability`. Inputs are validated here with one-line
+``gaiacbp limits``: thin compositions of :mod:`gaiacbp.physics.precision`,
+:mod:`gaiacbp.physics.photometry`, :mod:`gaiacbp.physics.orbits` and
+:mod:`gaiacbp.physics.stability`. Inputs are validated here with one-line
 :class:`gaiacbp.io.InputError` messages.
 """
 
@@ -12,6 +13,7 @@ import numpy as np
 from gaiacbp.io import InputError
 
 from .orbits import (
+    SNR_THRESHOLD,
     binary_signals,
     fractional_mass,
     mass_limit_mj,
@@ -32,13 +34,55 @@ def require_positive(name: str, value) -> None:
 
 
 def system_view(*, m_bin, distance_pc, p_planet_day, m_planet_mj, vmag=None, gmag=None, vi=None,
-                n_meas=None, mission="nominal", precision="paper2015", snr_threshold=20.0,
+                n_meas=None, mission="nominal", precision="paper2015", snr_threshold=SNR_THRESHOLD,
                 p_bin_day=None):
     """S/N of a circumbinary planet: returns arrays ``sigma_m_uas``, ``a1p_uas``, ``snr``,
     ``r_orb`` and ``detectable``.
 
     With a V magnitude and no colour, G = V and no colour term (the paper's practice); with
     V and V−I, G = V + (G−V)(V−I) (Jordi et al. 2010) and the colour term applies.
+
+    Parameters
+    ----------
+    m_bin : float or array
+        Total mass of the binary [M☉].
+    distance_pc : float or array
+        Distance [pc].
+    p_planet_day : float or array
+        Planet period [d].
+    m_planet_mj : float or array
+        Planet mass [M_J].
+    vmag, gmag : float or array, optional
+        Apparent V or G magnitude of the system [mag]; give exactly one.
+    vi : float or array, optional
+        Colour V − I_C [mag]: turns on the colour term, and gives G from V.
+    n_meas : int or array, optional
+        Number of measurements N_m (default: the mission's).
+    mission : str, optional
+        A key of :data:`~gaiacbp.physics.precision.MISSIONS` (default ``"nominal"``).
+    precision : str, optional
+        A σ_m model of :data:`~gaiacbp.physics.precision.PRECISION_MODELS` (default
+        ``"paper2015"``).
+    snr_threshold : float or array, optional
+        S/N threshold (default :data:`~gaiacbp.physics.orbits.SNR_THRESHOLD`, 20).
+    p_bin_day : float or array, optional
+        Binary period [d]; when given, each planet period must be longer.
+
+    Returns
+    -------
+    dict of numpy.ndarray
+        ``sigma_m_uas`` σ_m [µas]; ``a1p_uas`` a_1,p [µas]; ``snr`` (dimensionless); ``r_orb``
+        = min(1, T/P_p) (dimensionless); ``detectable`` (bool: S/N > ``snr_threshold`` and
+        P_p ≤ T, the mission length).
+
+    Raises
+    ------
+    gaiacbp.io.InputError
+        If a mass, the distance, a period, ``n_meas`` or ``snr_threshold`` is not finite and > 0,
+        if not exactly one of ``vmag`` and ``gmag`` is given, or if a planet period is not longer
+        than ``p_bin_day``.
+    ValueError
+        If ``mission`` or ``precision`` is not a known name.
     """
     ms = get_mission(mission)
     for name, val in (("m_bin", m_bin), ("distance", distance_pc), ("p_planet", p_planet_day),
@@ -84,7 +128,44 @@ def system_view(*, m_bin, distance_pc, p_planet_day, m_planet_mj, vmag=None, gma
 def binary_view(*, m1, m2, p_bin_day, distance_pc, flux_ratio=None, delta_g=None, n_meas=70,
                 sigma_m_uas=None, precision="paper2015"):
     """The binary's own photocentre signal: ``a_rel_mas``, ``a_bin1_uas``, ``alpha_uas``,
-    ``snr`` and the ``flux_ratio`` β used (from the photometry when not given)."""
+    ``snr`` and the ``flux_ratio`` β used (from the photometry when not given).
+
+    Parameters
+    ----------
+    m1, m2 : float
+        Component masses [M☉].
+    p_bin_day : float
+        Binary period [d].
+    distance_pc : float
+        Distance [pc].
+    flux_ratio : float, optional
+        Fractional luminosity β in [0, 1) (dimensionless).
+    delta_g : float, optional
+        ΔG = G2 − G1 [mag], from which β follows; give at most one of it and ``flux_ratio``.
+    n_meas : int, optional
+        Number of measurements N_m (default 70).
+    sigma_m_uas : float, optional
+        Single-measurement precision σ_m [µas] (default: the ``precision`` model at the binary's
+        apparent G and V − I_C from its photometry).
+    precision : str, optional
+        A σ_m model of :data:`~gaiacbp.physics.precision.PRECISION_MODELS` (default
+        ``"paper2015"``).
+
+    Returns
+    -------
+    dict of float
+        ``a_rel_mas`` [mas]; ``a_bin1_uas`` [µas]; ``alpha_uas`` [µas]; ``snr`` of α
+        (dimensionless); ``flux_ratio`` β (dimensionless).
+
+    Raises
+    ------
+    gaiacbp.io.InputError
+        If a mass, the period, the distance, ``n_meas`` or ``sigma_m_uas`` is not finite and
+        > 0, if both ``flux_ratio`` and ``delta_g`` are given, or if ``flux_ratio`` is outside
+        [0, 1).
+    ValueError
+        If ``precision`` is not a known name (when σ_m is computed).
+    """
     for name, val in (("m1", m1), ("m2", m2), ("p_bin", p_bin_day), ("distance", distance_pc),
                       ("n_meas", n_meas)):
         require_positive(name, val)
@@ -115,13 +196,54 @@ def binary_view(*, m1, m2, p_bin_day, distance_pc, flux_ratio=None, delta_g=None
 
 
 def detection_limits(*, m1, m2, p_bin_day, distances_pc, n_meas=None, sigma_m_uas=None,
-                     snr_threshold=20.0, mission="nominal", precision="paper2015", e_bin=0.0,
-                     n_periods=200):
+                     snr_threshold=SNR_THRESHOLD, mission="nominal", precision="paper2015",
+                     e_bin=0.0, n_periods=200):
     """Detection-limit mass [M_J] vs planet period, from P_bin to the mission length.
 
     Returns a dict with ``p_planet_day`` [n_periods], ``m_lim_mj`` [n_dist, n_periods],
     ``sigma_m_uas`` [n_dist] (from the binary's photometry unless given), and the stability
     limits ``p_crit_paper_day`` (4.5 P_bin) and ``p_crit_hw_day`` (Holman & Wiegert 1999).
+
+    Parameters
+    ----------
+    m1, m2 : float
+        Component masses [M☉].
+    p_bin_day : float
+        Binary period [d], shorter than the mission.
+    distances_pc : float or array
+        Distances [pc], one curve each.
+    n_meas : int, optional
+        Number of measurements N_m (default: the mission's).
+    sigma_m_uas : float, optional
+        Single-measurement precision σ_m [µas], the same at every distance (default: the
+        ``precision`` model at the binary's apparent G and V − I_C at each distance).
+    snr_threshold : float, optional
+        S/N threshold (default :data:`~gaiacbp.physics.orbits.SNR_THRESHOLD`, 20).
+    mission : str, optional
+        A key of :data:`~gaiacbp.physics.precision.MISSIONS` (default ``"nominal"``).
+    precision : str, optional
+        A σ_m model of :data:`~gaiacbp.physics.precision.PRECISION_MODELS` (default
+        ``"paper2015"``).
+    e_bin : float, optional
+        Binary eccentricity in [0, 1) for the Holman & Wiegert limit (default 0).
+    n_periods : int, optional
+        Number of planet periods, log-spaced (default 200).
+
+    Returns
+    -------
+    dict
+        Arrays ``p_planet_day`` [d], ``distance_pc`` [pc], ``m_lim_mj`` [M_J] and ``sigma_m_uas``
+        [µas]; ``n_meas`` (int); floats ``p_crit_paper_day``, ``p_crit_hw_day`` and
+        ``duration_day`` (the mission length) [d].
+
+    Raises
+    ------
+    gaiacbp.io.InputError
+        If a mass, ``p_bin_day``, a distance, ``snr_threshold``, ``n_meas`` or ``sigma_m_uas`` is
+        not finite and > 0, if ``p_bin_day`` is not shorter than the mission, or if ``e_bin`` is
+        outside [0, 1).
+    ValueError
+        If ``mission`` or ``precision`` is not a known name.
     """
     ms = get_mission(mission)
     for name, val in (("m1", m1), ("m2", m2), ("p_bin", p_bin_day), ("distance", distances_pc),

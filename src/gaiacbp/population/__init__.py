@@ -32,6 +32,7 @@ from .inclination import (
 )
 from .massfunction import (
     MassFunction,
+    at_hyperparameters,
     cdf,
     local_slope,
     log_norm,
@@ -43,7 +44,8 @@ from .massfunction import (
 )
 
 __all__ = [
-    "LOG_4PI", "BinaryPopulation", "MassFunction", "cdf", "draw_binaries", "draw_distances",
+    "LOG_4PI", "BinaryPopulation", "MassFunction", "at_hyperparameters", "cdf", "draw_binaries",
+    "draw_distances",
     "draw_eccentricity", "draw_mass_ratio", "draw_primary_mass", "kappa_from_sigma_deg",
     "local_slope",
     "log_fisher_phi", "log_measured_normal_density", "log_measured_phi_density", "log_norm",

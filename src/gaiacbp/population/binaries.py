@@ -21,7 +21,7 @@ Binaries (FGK primaries within 200 pc):
   binaries with P < 12 d are circularised, and beyond it their eccentricities are roughly flat
   from 0 to 0.6 (``e_circ_period_day``, ``e_max``). It is drawn from a key of its own
   (``fold_in``), so every other column is the same with or without it.
-* photometry from the masses (:func:`gaiacbp.photometry.binary_photometry`).
+* photometry from the masses (:func:`gaiacbp.physics.photometry.binary_photometry`).
 
 Every draw takes an explicit PRNG key.
 """
@@ -37,7 +37,35 @@ from gaiacbp.physics.photometry import binary_photometry
 
 
 class BinaryPopulation(NamedTuple):
-    """Settings of the synthetic binary population (see module docstring for sources)."""
+    """Settings of the synthetic binary population (see module docstring for sources).
+
+    Attributes
+    ----------
+    density_pc3 : float
+        Space density of FGK dwarfs [pc⁻³].
+    binary_fraction : float
+        Binary fraction for P < 10 yr (dimensionless).
+    m1_min, m1_max : float
+        Range of the primary mass [M☉].
+    m1_slope : float
+        γ of dN/dM ∝ M^γ (dimensionless).
+    q_min : float
+        Lower truncation of the broad component of q = M2/M1 (dimensionless).
+    q_mean, q_sigma : float
+        Mean and width of the normal broad component of q, before truncation to [q_min, 1].
+    twin_fraction : float
+        Probability of the twin component, q ~ U(q_twin_min, 1).
+    q_twin_min : float
+        Lower end of the twin component of q.
+    logp_mean, logp_sigma : float
+        Mean and width of the normal law of log10(P/d) [dex].
+    p_min_day, p_max_day : float
+        Truncation of the period law [d].
+    e_circ_period_day : float
+        Binaries with shorter periods are circular [d].
+    e_max : float
+        e_bin ~ U(0, e_max) above ``e_circ_period_day`` (dimensionless).
+    """
 
     density_pc3: float = 0.016711  # FGK dwarfs per pc³ (70 within 10 pc; Sahlmann et al. 2015)
     binary_fraction: float = 0.135  # P < 10 yr (Halbwachs et al. 2003)
@@ -65,7 +93,20 @@ def _truncnorm(key, mean, sigma, lo, hi, shape):
 
 
 def period_fraction(pop: BinaryPopulation, p_lim_day):
-    """Fraction of binaries (P in [p_min, p_max]) with P < ``p_lim_day``."""
+    """Fraction of binaries (P in [p_min, p_max]) with P < ``p_lim_day``.
+
+    Parameters
+    ----------
+    pop : BinaryPopulation
+        The period law (``logp_mean``, ``logp_sigma``, ``p_min_day``, ``p_max_day``).
+    p_lim_day : float or array
+        Period limit [d], clipped to [p_min_day, p_max_day].
+
+    Returns
+    -------
+    float or array
+        F_P(p_lim_day), in [0, 1] (dimensionless).
+    """
     lo = jnp.log10(as_float(pop.p_min_day))
     hi = jnp.log10(as_float(pop.p_max_day))
     lim = jnp.clip(jnp.log10(as_float(p_lim_day)), lo, hi)
@@ -77,7 +118,22 @@ def period_fraction(pop: BinaryPopulation, p_lim_day):
 
 
 def draw_primary_mass(key, pop: BinaryPopulation, n):
-    """M1 [M☉] from dN/dM ∝ M^γ on [m1_min, m1_max] by inversion."""
+    """M1 [M☉] from dN/dM ∝ M^γ on [m1_min, m1_max] by inversion.
+
+    Parameters
+    ----------
+    key : jax.Array
+        PRNG key.
+    pop : BinaryPopulation
+        ``m1_min``, ``m1_max`` [M☉] and ``m1_slope`` γ.
+    n : int
+        Number of draws.
+
+    Returns
+    -------
+    jax.Array
+        M1 [M☉], shape (n,).
+    """
     u = jax.random.uniform(key, (n,))
     g1 = pop.m1_slope + 1.0
     lo, hi = pop.m1_min, pop.m1_max
@@ -87,7 +143,22 @@ def draw_primary_mass(key, pop: BinaryPopulation, n):
 
 
 def draw_mass_ratio(key, pop: BinaryPopulation, n):
-    """q from the twin + truncated-normal mixture of :class:`BinaryPopulation`."""
+    """q from the twin + truncated-normal mixture of :class:`BinaryPopulation`.
+
+    Parameters
+    ----------
+    key : jax.Array
+        PRNG key.
+    pop : BinaryPopulation
+        ``twin_fraction``, ``q_twin_min``, ``q_mean``, ``q_sigma`` and ``q_min``.
+    n : int
+        Number of draws.
+
+    Returns
+    -------
+    jax.Array
+        q = M2/M1 (dimensionless), shape (n,).
+    """
     k_mix, k_twin, k_broad = jax.random.split(key, 3)
     twin = jax.random.uniform(k_mix, (n,)) < pop.twin_fraction
     q_twin = jax.random.uniform(k_twin, (n,), minval=pop.q_twin_min, maxval=1.0)
@@ -97,7 +168,22 @@ def draw_mass_ratio(key, pop: BinaryPopulation, n):
 
 def draw_eccentricity(key, pop: BinaryPopulation, p_bin_day):
     """e_bin of binaries of period ``p_bin_day``: 0 below ``e_circ_period_day``, U(0, e_max)
-    above (Raghavan et al. 2010)."""
+    above (Raghavan et al. 2010).
+
+    Parameters
+    ----------
+    key : jax.Array
+        PRNG key.
+    pop : BinaryPopulation
+        ``e_circ_period_day`` [d] and ``e_max``.
+    p_bin_day : float or array
+        Binary periods [d].
+
+    Returns
+    -------
+    jax.Array
+        e_bin (dimensionless), of the shape of ``p_bin_day``.
+    """
     p = as_float(p_bin_day)
     e = jax.random.uniform(key, p.shape, minval=0.0, maxval=pop.e_max)
     return jnp.where(p < pop.e_circ_period_day, 0.0, e)
@@ -108,6 +194,25 @@ def draw_binaries(key, pop: BinaryPopulation, n, *, p_max_day=None):
 
     Returns a dict of arrays: ``m1``, ``m2`` [M☉], ``p_bin`` [d], ``e_bin``, ``cos_i``,
     ``phase`` [rad], and absolute photometry ``abs_g``, ``vi``, ``delta_g``, ``beta``.
+
+    Parameters
+    ----------
+    key : jax.Array
+        PRNG key.
+    pop : BinaryPopulation
+        The population settings.
+    n : int
+        Number of binaries.
+    p_max_day : float, optional
+        Upper truncation of the period law [d] (at most ``pop.p_max_day``).
+
+    Returns
+    -------
+    dict of jax.Array
+        Arrays of shape (n,): ``m1``, ``m2`` [M☉]; ``p_bin`` [d]; ``e_bin`` (dimensionless);
+        ``cos_i`` (cosine of the inclination); ``phase`` [rad]; ``abs_g`` (absolute G of the
+        combined light) [mag]; ``vi`` (its V − I_C) [mag]; ``delta_g`` = G2 − G1 [mag];
+        ``beta`` = L2/(L1+L2) in G (dimensionless).
     """
     k_m1, k_q, k_p, k_i, k_u = jax.random.split(key, 5)
     m1 = draw_primary_mass(k_m1, pop, n)
@@ -133,7 +238,24 @@ def draw_binaries(key, pop: BinaryPopulation, n, *, p_max_day=None):
 
 
 def draw_distances(key, r_max_pc, n, *, r_min_pc=0.0):
-    """Distances [pc] uniform in volume between ``r_min_pc`` and ``r_max_pc``."""
+    """Distances [pc] uniform in volume between ``r_min_pc`` and ``r_max_pc``.
+
+    Parameters
+    ----------
+    key : jax.Array
+        PRNG key.
+    r_max_pc : float or array
+        Outer radius [pc].
+    n : int
+        Number of draws.
+    r_min_pc : float or array, optional
+        Inner radius [pc] (default 0).
+
+    Returns
+    -------
+    jax.Array
+        Distances [pc], shape (n,).
+    """
     u = jax.random.uniform(key, (n,))
     return (r_min_pc**3 + u * (r_max_pc**3 - r_min_pc**3)) ** (1.0 / 3.0)
 

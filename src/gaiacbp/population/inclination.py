@@ -47,12 +47,36 @@ def log_fisher_norm(kappa):
 
 
 def kappa_from_sigma_deg(sigma_deg):
-    """κ = 1/σ² with σ in radians."""
+    """κ = 1/σ² with σ in radians.
+
+    Parameters
+    ----------
+    sigma_deg : float or array
+        Angular width σ [deg].
+
+    Returns
+    -------
+    float or array
+        Fisher concentration κ (dimensionless, σ converted to radians).
+    """
     return 1.0 / jnp.deg2rad(as_float(sigma_deg)) ** 2
 
 
 def log_fisher_phi(phi, sigma_deg):
-    """ln p(Φ) of the Fisher population in Φ ∈ [0, π] [per radian]."""
+    """ln p(Φ) of the Fisher population in Φ ∈ [0, π] [per radian].
+
+    Parameters
+    ----------
+    phi : float or array
+        Mutual inclination Φ [rad], in [0, π].
+    sigma_deg : float or array
+        Population width σ_Φ [deg].
+
+    Returns
+    -------
+    float or array
+        ln p(Φ), p per radian of Φ.
+    """
     k = kappa_from_sigma_deg(sigma_deg)
     phi = as_float(phi)
     return jnp.log(2.0 * jnp.pi) + log_fisher_norm(k) + k * jnp.cos(phi) + jnp.log(jnp.sin(phi))
@@ -60,7 +84,22 @@ def log_fisher_phi(phi, sigma_deg):
 
 def log_population_normal_density(phi, sigma_phi_deg, isotropic_fraction=0.0):
     """ln p(n | σ_Φ, f_iso): the population's density per steradian of a planet normal n at
-    angle Φ from the binary's normal, (1 − f_iso) C(κ) e^{κ cos Φ} + f_iso/(4π)."""
+    angle Φ from the binary's normal, (1 − f_iso) C(κ) e^{κ cos Φ} + f_iso/(4π).
+
+    Parameters
+    ----------
+    phi : float or array
+        Angle Φ between the planet normal and the binary's normal [rad].
+    sigma_phi_deg : float or array
+        Population width σ_Φ [deg].
+    isotropic_fraction : float or array, optional
+        f_iso, in [0, 1] (default 0).
+
+    Returns
+    -------
+    float or array
+        ln p(n), p per steradian [sr⁻¹].
+    """
     k = kappa_from_sigma_deg(sigma_phi_deg)
     f = as_float(isotropic_fraction)
     fisher = log_fisher_norm(k) + k * jnp.cos(as_float(phi))
@@ -69,7 +108,24 @@ def log_population_normal_density(phi, sigma_phi_deg, isotropic_fraction=0.0):
 
 def log_measured_normal_density(phi_obs, sigma_phi_deg, sigma_obs_deg, isotropic_fraction=0.0):
     """ln p(n_o | σ_Φ, f_iso): density per steradian of the measured planet normal n_o, at angle
-    Φ_o from the binary's normal, for a Fisher measurement error σ_obs."""
+    Φ_o from the binary's normal, for a Fisher measurement error σ_obs.
+
+    Parameters
+    ----------
+    phi_obs : float or array
+        Angle Φ_o between the measured planet normal and the binary's normal [rad].
+    sigma_phi_deg : float or array
+        Population width σ_Φ [deg].
+    sigma_obs_deg : float or array
+        Fisher measurement error σ_obs of the normal [deg].
+    isotropic_fraction : float or array, optional
+        f_iso, in [0, 1] (default 0).
+
+    Returns
+    -------
+    float or array
+        ln p(n_o), p per steradian [sr⁻¹].
+    """
     k = kappa_from_sigma_deg(sigma_phi_deg)
     ko = kappa_from_sigma_deg(sigma_obs_deg)
     phi_obs = as_float(phi_obs)
@@ -80,7 +136,24 @@ def log_measured_normal_density(phi_obs, sigma_phi_deg, sigma_obs_deg, isotropic
 
 
 def log_measured_phi_density(phi_obs, sigma_phi_deg, sigma_obs_deg, isotropic_fraction=0.0):
-    """ln p(Φ_o | σ_Φ, f_iso) for a measurement of Fisher error σ_obs [per radian of Φ_o]."""
+    """ln p(Φ_o | σ_Φ, f_iso) for a measurement of Fisher error σ_obs [per radian of Φ_o].
+
+    Parameters
+    ----------
+    phi_obs : float or array
+        Measured mutual inclination Φ_o [rad], in [0, π].
+    sigma_phi_deg : float or array
+        Population width σ_Φ [deg].
+    sigma_obs_deg : float or array
+        Fisher measurement error σ_obs of the normal [deg].
+    isotropic_fraction : float or array, optional
+        f_iso, in [0, 1] (default 0).
+
+    Returns
+    -------
+    float or array
+        ln p(Φ_o), p per radian of Φ_o.
+    """
     phi_obs = as_float(phi_obs)
     return (jnp.log(2.0 * jnp.pi) + jnp.log(jnp.sin(phi_obs))
             + log_measured_normal_density(phi_obs, sigma_phi_deg, sigma_obs_deg,
@@ -89,27 +162,80 @@ def log_measured_phi_density(phi_obs, sigma_phi_deg, sigma_obs_deg, isotropic_fr
 
 def mutual_inclination_candidates(i_b, node_b, i_p, node_p):
     """The two mutual inclinations [rad] allowed by the 180° node ambiguity (angles in rad):
-    (Φ with the measured nodes, Φ with one node flipped)."""
+    (Φ with the measured nodes, Φ with one node flipped).
+
+    Parameters
+    ----------
+    i_b, node_b : float or array
+        Inclination and node of the binary's orbit [rad].
+    i_p, node_p : float or array
+        Inclination and node of the planet's orbit [rad].
+
+    Returns
+    -------
+    tuple of float or array
+        (Φ_+, Φ_−) [rad], each in [0, π].
+    """
     c = jnp.cos(i_b) * jnp.cos(i_p)
     s = jnp.sin(i_b) * jnp.sin(i_p) * jnp.cos(node_b - node_p)
     return jnp.arccos(jnp.clip(c + s, -1.0, 1.0)), jnp.arccos(jnp.clip(c - s, -1.0, 1.0))
 
 
 def orbit_normal(inc, node):
-    """Unit normal of an orbit of inclination ``inc`` and node ``node`` [rad] (sky frame)."""
+    """Unit normal of an orbit of inclination ``inc`` and node ``node`` [rad] (sky frame).
+
+    Parameters
+    ----------
+    inc : float or array
+        Inclination [rad].
+    node : float or array
+        Node Ω [rad].
+
+    Returns
+    -------
+    jax.Array
+        Unit normals (sin i sin Ω, −sin i cos Ω, cos i), shape (..., 3).
+    """
     return jnp.stack([jnp.sin(inc) * jnp.sin(node), -jnp.sin(inc) * jnp.cos(node),
                       jnp.cos(inc)], axis=-1)
 
 
 def normal_angles(n):
-    """(inclination, node) [rad] of unit normals ``n`` [..., 3]; node in [0, 2π)."""
+    """(inclination, node) [rad] of unit normals ``n`` [..., 3]; node in [0, 2π).
+
+    Parameters
+    ----------
+    n : array
+        Unit normals in the frame of :func:`orbit_normal`, shape (..., 3).
+
+    Returns
+    -------
+    tuple of jax.Array
+        Inclination [rad] in [0, π] and node [rad] in [0, 2π), each of shape (...).
+    """
     inc = jnp.arccos(jnp.clip(n[..., 2], -1.0, 1.0))
     node = jnp.mod(jnp.arctan2(n[..., 0], -n[..., 1]), 2.0 * jnp.pi)
     return inc, node
 
 
 def sample_fisher_about(key, axis, kappa):
-    """Unit vectors drawn from a Fisher distribution about unit vectors ``axis`` [..., 3]."""
+    """Unit vectors drawn from a Fisher distribution about unit vectors ``axis`` [..., 3].
+
+    Parameters
+    ----------
+    key : jax.Array
+        PRNG key.
+    axis : array
+        Unit mean directions, shape (..., 3).
+    kappa : float or array
+        Concentration κ (dimensionless; :func:`kappa_from_sigma_deg`), broadcast to
+        ``axis.shape[:-1]``.
+
+    Returns
+    -------
+    jax.Array
+        Unit vectors, of the shape of ``axis``.
+    """
     k_w, k_psi = jax.random.split(key)
     shape = axis.shape[:-1]
     u = jax.random.uniform(k_w, shape, minval=1e-300, maxval=1.0)
@@ -128,7 +254,20 @@ def sample_fisher_about(key, axis, kappa):
 
 
 def sample_isotropic(key, shape):
-    """Unit vectors uniform on the sphere."""
+    """Unit vectors uniform on the sphere.
+
+    Parameters
+    ----------
+    key : jax.Array
+        PRNG key.
+    shape : tuple of int
+        Shape of the batch.
+
+    Returns
+    -------
+    jax.Array
+        Unit vectors, shape (*shape, 3).
+    """
     v = jax.random.normal(key, (*shape, 3))
     return v / jnp.linalg.norm(v, axis=-1, keepdims=True)
 

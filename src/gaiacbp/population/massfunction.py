@@ -38,6 +38,24 @@ class MassFunction(NamedTuple):
     turn_slope: float = 0.0  # c
 
 
+def at_hyperparameters(mf: MassFunction, params) -> MassFunction:
+    """``mf`` with the population hyperparameters ``params`` in place of its slope and M_max.
+
+    Parameters
+    ----------
+    mf : MassFunction
+        The model file's mass function (its M_min, M_cap, edge and turnover are kept).
+    params : mapping
+        ``mass_slope`` (a, dimensionless) and ``mass_max_mj`` (M_max [M_J]); floats or JAX
+        arrays (sampled values).
+
+    Returns
+    -------
+    MassFunction
+    """
+    return mf._replace(slope=params["mass_slope"], m_max=params["mass_max_mj"])
+
+
 def _segments(mf: MassFunction):
     """Knots (ln M), slopes and log-densities at each segment's start."""
     u_min = jnp.log(as_float(mf.m_min))
@@ -67,35 +85,113 @@ def _cumulative(ln_m, mf: MassFunction):
 
 
 def log_norm(mf: MassFunction):
-    """ln Φ(M_cap): the log normalisation of dN/dlnM."""
+    """ln Φ(M_cap): the log normalisation of dN/dlnM.
+
+    Parameters
+    ----------
+    mf : MassFunction
+        The mass function (masses [M_J]).
+
+    Returns
+    -------
+    float or array
+        ln Φ(M_cap) for dN/dlnM = 1 at M_max (dimensionless); an array where fields of ``mf``
+        are arrays.
+    """
     return jnp.log(_cumulative(jnp.log(as_float(mf.m_cap)), mf))
 
 
 def survival(m_lim_mj, mf: MassFunction):
-    """Fraction of planets with mass above ``m_lim_mj``: ∫_{M_lim}^{M_cap} f_p dM."""
+    """Fraction of planets with mass above ``m_lim_mj``: ∫_{M_lim}^{M_cap} f_p dM.
+
+    Parameters
+    ----------
+    m_lim_mj : float or array
+        Mass limit M_lim [M_J].
+    mf : MassFunction
+        The mass function.
+
+    Returns
+    -------
+    float or array
+        S(M_lim), in [0, 1] (dimensionless).
+    """
     ln_lim = jnp.log(as_float(m_lim_mj))
     total = _cumulative(jnp.log(as_float(mf.m_cap)), mf)
     return (total - _cumulative(ln_lim, mf)) / total
 
 
 def cdf(m_mj, mf: MassFunction):
-    """Fraction of planets below ``m_mj``."""
+    """Fraction of planets below ``m_mj``.
+
+    Parameters
+    ----------
+    m_mj : float or array
+        Planet mass M [M_J].
+    mf : MassFunction
+        The mass function.
+
+    Returns
+    -------
+    float or array
+        1 − S(M), in [0, 1] (dimensionless).
+    """
     return 1.0 - survival(m_mj, mf)
 
 
 def local_slope(ln_m, mf: MassFunction):
-    """d ln(dN/dlnM) / d ln M at ``ln_m`` (c, a or −b by segment; 0 where the density is 0)."""
+    """d ln(dN/dlnM) / d ln M at ``ln_m`` (c, a or −b by segment; 0 where the density is 0).
+
+    Parameters
+    ----------
+    ln_m : float or array
+        ln M [ln M_J].
+    mf : MassFunction
+        The mass function.
+
+    Returns
+    -------
+    float or array
+        Dimensionless slope: c below M_turn, a on [M_turn, M_max], −b above M_max (0 there for
+        a hard edge, ``edge_slope = inf``).
+    """
     (lo1, lo2, lo3), _, (c, a, mb), _, (_, _, alive3) = _segments(mf)
     return jnp.where(ln_m < lo2, c, jnp.where(ln_m <= lo3, a, jnp.where(alive3, mb, 0.0)))
 
 
 def log_pdf_lnm(m_mj, mf: MassFunction):
-    """ln p(ln M): log density per unit ln M [−inf outside the support]."""
+    """ln p(ln M): log density per unit ln M [−inf outside the support].
+
+    Parameters
+    ----------
+    m_mj : float or array
+        Planet mass M [M_J].
+    mf : MassFunction
+        The mass function.
+
+    Returns
+    -------
+    float or array
+        ln p(ln M), p normalised per unit ln M on [M_min, M_cap] (−inf outside).
+    """
     return log_pdf_u(jnp.log(as_float(m_mj)), mf)
 
 
 def log_pdf_u(u, mf: MassFunction):
-    """ln p(ln M) at u = ln M [ln M_J] (:func:`log_pdf_lnm` without taking the logarithm)."""
+    """ln p(ln M) at u = ln M [ln M_J] (:func:`log_pdf_lnm` without taking the logarithm).
+
+    Parameters
+    ----------
+    u : float or array
+        u = ln M [ln M_J].
+    mf : MassFunction
+        The mass function.
+
+    Returns
+    -------
+    float or array
+        ln p(ln M), p normalised per unit ln M on [M_min, M_cap] (−inf outside).
+    """
     u = as_float(u)
     (lo1, lo2, lo3), (_, _, hi3), (c, a, mb), (st1, st2, st3), (_, _, alive3) = _segments(mf)
     lp = jnp.where(
@@ -107,12 +203,38 @@ def log_pdf_u(u, mf: MassFunction):
 
 
 def log_pdf(m_mj, mf: MassFunction):
-    """ln p(M) per unit M_J."""
+    """ln p(M) per unit M_J.
+
+    Parameters
+    ----------
+    m_mj : float or array
+        Planet mass M [M_J].
+    mf : MassFunction
+        The mass function.
+
+    Returns
+    -------
+    float or array
+        ln p(M), p in M_J⁻¹ (−inf outside [M_min, M_cap]).
+    """
     return log_pdf_lnm(m_mj, mf) - jnp.log(as_float(m_mj))
 
 
 def quantile(p, mf: MassFunction):
-    """Inverse CDF [M_J] at probability ``p`` (for sampling by inversion)."""
+    """Inverse CDF [M_J] at probability ``p`` (for sampling by inversion).
+
+    Parameters
+    ----------
+    p : float or array
+        Probability, in [0, 1].
+    mf : MassFunction
+        The mass function.
+
+    Returns
+    -------
+    float or array
+        Planet mass M [M_J] in [M_min, M_cap] with cdf(M) = p.
+    """
     p = as_float(p)
     lo, hi, slopes, start, alive = _segments(mf)
     target = p * _cumulative(hi[2], mf)
@@ -136,6 +258,7 @@ def quantile(p, mf: MassFunction):
 
 __all__ = [
     "MassFunction",
+    "at_hyperparameters",
     "cdf",
     "local_slope",
     "log_norm",

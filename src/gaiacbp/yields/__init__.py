@@ -11,9 +11,9 @@ epoch-level fitter). Yields imports ``physics``, ``population``, ``astrometry`` 
 never ``inference``.
 """
 
-from .calibration import calibrate_mass_function, read_reference_table
+from .calibration import calibrate_mass_function
 from .forecast import Forecast, ShellPlan, forecast_edges, plan_shells, run_forecast, survey_sigma_m
-from .pdet import detection_model, read_pdet_table
+from .pdet import detection_model, table_detection
 from .selection import (
     CompressedSurvey,
     DetectionModel,
@@ -40,6 +40,6 @@ __all__ = [
     "calibrate_mass_function", "compress", "compress_levels", "compress_levels_padded",
     "detection_levels", "detection_model", "detection_probability", "detection_sum",
     "expected_yield", "forecast_edges", "mass_grid", "mass_limits", "pad_rows",
-    "padded_size", "plan_shells", "read_pdet_table", "read_reference_table", "run_forecast",
+    "padded_size", "plan_shells", "run_forecast", "table_detection",
     "step_detection", "survey_expected_yield", "survey_mass_limits", "survey_sigma_m",
 ]

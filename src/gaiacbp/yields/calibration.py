@@ -1,21 +1,20 @@
 r"""Calibration of the planet mass function against the paper's r̄_det column (science.md §6).
 
 The paper's f_p(M) (synthesised from radial-velocity surveys) is not available in numbers, so
-the shape parameters θ = (c, M_turn, a) of :mod:`gaiacbp.massfunction` — the turnover slope,
-the turnover mass and the power law above it — are fitted once so that the fiducial forecast
+the shape parameters θ = (c, M_turn, a) of :mod:`gaiacbp.population.massfunction` — the turnover
+slope, the turnover mass and the power law above it — are fitted once so that the fiducial forecast
 reproduces Table 1's r̄_det per shell:
 
 .. math:: \hat θ = \arg\min_θ \sum_s \left[\bar r_{det,s}(θ) − \bar r^{paper}_{det,s}\right]^2 .
 
 The bounds stay at the paper's hard 0.31 and 30 M_J (M_max = M_cap = 30). The synthetic
 binaries are drawn once (fixed seed) and compressed per shell; each trial θ then costs one
-:func:`gaiacbp.selection.detection_sum`. The minimiser is a coarse grid followed by BFGS in
+:func:`gaiacbp.yields.selection.detection_sum`. The minimiser is a coarse grid followed by BFGS in
 (c, ln M_turn, a), restarted where its line search stalls. This is the one place where the
 model is fitted to the reference numbers.
 """
 
 import itertools
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -27,33 +26,36 @@ from gaiacbp.config import ModelConfig
 from .forecast import plan_shells, run_forecast
 from .selection import compress, detection_sum, mass_grid
 
-REFERENCE_TABLE = "sahlmann2015_table1.csv"  # package data: gaiacbp/data/
-
-
-def read_reference_table(path: str | Path | None = None):
-    """The paper's Table 1 as an astropy Table: per 5-pc shell ``shell_in_pc``,
-    ``shell_out_pc``, ``n_star``, ``n_bin_acc``, ``n_planet``, ``r_det_mean``, ``n_detected``.
-
-    By default the copy shipped with the package (``gaiacbp/data/sahlmann2015_table1.csv``,
-    Sahlmann, Triaud & Martin 2015, MNRAS 447, 287, Table 1); ``path`` reads another file of
-    the same columns.
-    """
-    from importlib.resources import as_file, files
-
-    from astropy.table import Table
-
-    if path is not None:
-        return Table.read(str(path), format="ascii.csv", comment="#")
-    with as_file(files("gaiacbp").joinpath("data", REFERENCE_TABLE)) as packaged:
-        return Table.read(str(packaged), format="ascii.csv", comment="#")
-
 
 def calibrate_mass_function(model: ModelConfig, r_det_ref, *, seed: int | None = None,
                             turn_slopes=(0.5, 1.0, 2.0, 3.0, 4.0, 6.0),
                             turn_masses=(0.4, 0.6, 0.9, 1.3, 2.0, 3.0),
                             slopes=(-0.8, -0.5, -0.31, -0.15, 0.0, 0.3)) -> dict:
     """Fit (c, M_turn, a) to the reference r̄_det per shell; returns the fit and residuals
-    (``success``: BFGS converged, after up to three restarts from where it stopped)."""
+    (``success``: BFGS converged, after up to three restarts from where it stopped).
+
+    Parameters
+    ----------
+    model : ModelConfig
+        The fiducial model; its M_min, M_max and M_cap [M_J] are kept.
+    r_det_ref : array_like
+        Reference r̄_det, one per shell of the forecast (dimensionless).
+    seed : int, optional
+        Seed of the synthetic binaries (default ``forecast.seed``).
+    turn_slopes : sequence of float, optional
+        Grid of turnover slopes c for the start (dimensionless).
+    turn_masses : sequence of float, optional
+        Grid of turnover masses M_turn [M_J].
+    slopes : sequence of float, optional
+        Grid of power-law slopes a (dimensionless).
+
+    Returns
+    -------
+    dict
+        ``mass_turn_slope`` c, ``mass_turn_mj`` M_turn [M_J] and ``mass_slope`` a; ``rms`` and
+        ``max_abs`` of the residuals in r̄_det; ``residuals`` and ``r_det`` per shell (arrays);
+        ``success`` (bool).
+    """
     p = model.planets
     _, sample = run_forecast(model, seed=seed, return_sample=True)
     plan = plan_shells(model)
@@ -93,4 +95,4 @@ def calibrate_mass_function(model: ModelConfig, r_det_ref, *, seed: int | None =
     }
 
 
-__all__ = ["calibrate_mass_function", "read_reference_table"]
+__all__ = ["calibrate_mass_function"]

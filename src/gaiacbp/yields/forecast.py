@@ -9,7 +9,7 @@ For shell s (radii r_in, r_out):
 
 with F_P the fraction of binary periods below T/k (the planet period k P_bin must be covered by
 the mission) and r̄_det,s the mean over the shell's synthetic binaries of S(M_lim | Λ),
-computed by :func:`gaiacbp.selection.expected_yield` — the same function the likelihood uses.
+computed by :func:`gaiacbp.yields.selection.expected_yield` — the same function the likelihood uses.
 Binaries are placed at the shell's outer radius (the paper's conservative choice) or uniformly
 in volume within it (``forecast.placement``).
 
@@ -31,12 +31,14 @@ S/N > 100.
 import math
 from dataclasses import dataclass
 from functools import partial
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from gaiacbp.config import GaiaConfig, ModelConfig, check_memory
+from gaiacbp.config import ForecastConfig, GaiaConfig, ModelConfig
+from gaiacbp.io import check_memory
 from gaiacbp.physics.orbits import binary_signals, snr
 from gaiacbp.physics.photometry import distance_modulus
 from gaiacbp.physics.precision import sigma_m
@@ -54,14 +56,47 @@ BYTES_PER_BINARY: int = 300
 
 
 def survey_sigma_m(g_mag, vi, gaia: GaiaConfig):
-    """σ_m [µas] of binaries of system magnitude ``g_mag`` and colour ``vi`` under ``gaia``."""
+    """σ_m [µas] of binaries of system magnitude ``g_mag`` and colour ``vi`` under ``gaia``.
+
+    Parameters
+    ----------
+    g_mag : float or array
+        Apparent G magnitude of the system [mag].
+    vi : float, array or None
+        Its colour V − I_C [mag]; used only with ``gaia.colour_term``.
+    gaia : GaiaConfig
+        ``precision`` (the σ_m model), ``precision_scale`` and ``colour_term``.
+
+    Returns
+    -------
+    float or array
+        σ_m [µas].
+    """
     return sigma_m(g_mag, vi if gaia.colour_term else None, model=gaia.precision,
                    scale=gaia.precision_scale)
 
 
 @dataclass(frozen=True)
 class ShellPlan:
-    """Static layout of the forecast: shells and the Monte-Carlo sample per shell."""
+    """Static layout of the forecast: shells and the Monte-Carlo sample per shell.
+
+    Attributes
+    ----------
+    r_in, r_out : numpy.ndarray
+        Inner and outer radius of each shell [pc].
+    n_star : numpy.ndarray
+        Stars per shell, N★,s.
+    n_bin_acc : numpy.ndarray
+        Accessible binaries per shell, N_bin,s.
+    n_sample : numpy.ndarray
+        Monte-Carlo binaries drawn per shell (int).
+    shell_of : numpy.ndarray
+        Shell index of every sampled binary.
+    batch_of : numpy.ndarray
+        Batch index of every sampled binary.
+    p_max_day : float
+        Longest accessible binary period [d] (:func:`accessible_p_max`).
+    """
 
     r_in: np.ndarray
     r_out: np.ndarray
@@ -74,7 +109,7 @@ class ShellPlan:
 
 
 def check_forecast_memory(model: ModelConfig) -> None:
-    """Refuse (:func:`gaiacbp.config.check_memory`) a forecast whose sample would not fit in
+    """Refuse (:func:`gaiacbp.io.check_memory`) a forecast whose sample would not fit in
     memory, before anything is allocated. Estimate, in bytes:
     ``BYTES_PER_BINARY (n_binaries + n_shell min_per_shell) + 8 n_shell n_batches G (K + 1)`` —
     the Monte-Carlo binaries (an upper bound on their number) and their compression per shell
@@ -106,6 +141,25 @@ def accessible_p_max(model: ModelConfig) -> float:
 
 
 def plan_shells(model: ModelConfig) -> ShellPlan:
+    """The shells of ``model``'s forecast and the Monte-Carlo sample of each.
+
+    Parameters
+    ----------
+    model : ModelConfig
+        Its ``forecast`` (``r_max_pc``, ``shell_width_pc`` [pc], ``n_binaries``,
+        ``min_per_shell``, ``n_batches``), ``binaries``, ``planets`` and ``gaia`` settings.
+
+    Returns
+    -------
+    ShellPlan
+
+    Raises
+    ------
+    gaiacbp.io.InputError
+        If the sample would not fit in memory (:func:`check_forecast_memory`).
+    ValueError
+        If no binary of the period law is accessible.
+    """
     f, b, p, g = model.forecast, model.binaries, model.planets, model.gaia
     check_forecast_memory(model)
     n_shell = int(round(f.r_max_pc / f.shell_width_pc))
@@ -128,12 +182,31 @@ def plan_shells(model: ModelConfig) -> ShellPlan:
     return ShellPlan(r_in, r_out, n_star, n_bin_acc, n_sample, shell_of, batch_of, p_max)
 
 
-@partial(jax.jit, static_argnames=("model", "n_total", "n_shell", "edges_key"))
-def _shell_sums(key, mf, eta, r_in, r_out, shell_of, batch_of, detection, *, model, n_total,
-                n_shell, edges_key):
-    f, g, p = model.forecast, model.gaia, model.planets
+class _ShellSettings(NamedTuple):
+    """The forecast settings that the compiled shell sums compute with (not the seed)."""
+
+    placement: str
+    n_batches: int
+    resolve_sep_mas: float
+    resolve_delta_g: float
+    binary_snr: float
+
+
+def _shell_settings(f: ForecastConfig) -> _ShellSettings:
+    return _ShellSettings(f.placement, f.n_batches, f.resolve_sep_mas, f.resolve_delta_g,
+                          f.binary_snr)
+
+
+@partial(jax.jit, static_argnames=("shells", "gaia", "planets", "binaries", "p_max_day",
+                                   "n_total", "n_shell", "edges_key"))
+def _shell_sums(key, mf, eta, r_in, r_out, shell_of, batch_of, detection, *, shells, gaia,
+                planets, binaries, p_max_day, n_total, n_shell, edges_key):
+    """The shells' sums over the drawn binaries, compiled per setting that it computes with
+    (the Gaia, planet and binary sections of the model and the shells' settings; not the
+    seed, the sampler or the title)."""
+    f, g, p = shells, gaia, planets
     k_bin, k_r = jax.random.split(key)
-    bins = draw_binaries(k_bin, model.binaries, n_total, p_max_day=accessible_p_max(model))
+    bins = draw_binaries(k_bin, binaries, n_total, p_max_day=p_max_day)
     lo, hi = r_in[shell_of], r_out[shell_of]
     if f.placement == "outer":
         d = hi
@@ -177,7 +250,39 @@ def _shell_sums(key, mf, eta, r_in, r_out, shell_of, batch_of, detection, *, mod
 
 @dataclass(frozen=True)
 class Forecast:
-    """Result of :func:`run_forecast`: per-shell arrays and totals (plain floats)."""
+    """Result of :func:`run_forecast`: per-shell arrays and totals (plain floats).
+
+    Attributes
+    ----------
+    shell_in_pc, shell_out_pc : numpy.ndarray
+        Inner and outer radius of each shell [pc].
+    n_star : numpy.ndarray
+        Stars per shell, N★,s.
+    n_bin_acc : numpy.ndarray
+        Accessible binaries per shell, N_bin,s.
+    n_planet : numpy.ndarray
+        Planets per shell, N_p,s = η N_bin,s.
+    r_det_mean : numpy.ndarray
+        Mean detected fraction per shell, r̄_det,s (dimensionless).
+    n_detected : numpy.ndarray
+        Expected detections per shell, N_CBP,s = N_p,s r̄_det,s.
+    r_resolved : numpy.ndarray
+        Fraction of the shell's binaries with projected separation > ``forecast.resolve_sep_mas``
+        [mas] and ΔG < ``forecast.resolve_delta_g`` [mag].
+    r_snr100 : numpy.ndarray
+        Fraction of the shell's binaries whose own photocentre orbit has S/N >
+        ``forecast.binary_snr``.
+    total_detected : float
+        Expected detections in all shells.
+    total_detected_mc_err : float
+        Its Monte-Carlo standard error.
+    cumulative_detected : dict of str to float
+        Expected detections within 50, 100, 150 and 200 pc, keyed ``"50"``, ``"100"``, ...
+    n_sample : numpy.ndarray
+        Monte-Carlo binaries per shell (int).
+    model : ModelConfig
+        The model that was run.
+    """
 
     shell_in_pc: np.ndarray
     shell_out_pc: np.ndarray
@@ -243,6 +348,18 @@ class Forecast:
 
 
 def forecast_edges(model: ModelConfig):
+    """The ln-mass bin edges of ``model``'s forecast (:func:`mass_grid`).
+
+    Parameters
+    ----------
+    model : ModelConfig
+        Its ``planets`` give M_min, M_cap and the breaks M_turn and M_max [M_J].
+
+    Returns
+    -------
+    jax.Array
+        Ascending bin edges in ln M [ln M_J].
+    """
     p = model.planets
     return mass_grid(p.mass_min_mj, p.mass_cap_mj, breaks_mj=(p.mass_turn_mj, p.mass_max_mj))
 
@@ -253,6 +370,35 @@ def run_forecast(model: ModelConfig, *, seed: int | None = None, mass_function=N
 
     ``mass_function`` replaces the model's (same edges: M_min and M_cap must be unchanged);
     ``return_sample`` also returns the drawn binaries, their distances and M_lim.
+
+    Parameters
+    ----------
+    model : ModelConfig
+        The model.
+    seed : int, optional
+        Seed of the Monte-Carlo sample (default ``forecast.seed``).
+    mass_function : MassFunction, optional
+        The mass function to use (masses [M_J]; default the model's).
+    return_sample : bool, optional
+        Also return the sample (default False).
+
+    Returns
+    -------
+    Forecast
+        Per-shell arrays and totals.
+    dict of numpy.ndarray
+        Only with ``return_sample``: the columns of
+        :func:`gaiacbp.population.binaries.draw_binaries` (``m1``, ``m2`` [M☉], ``p_bin`` [d],
+        ...), ``distance`` [pc], ``m_lim`` [M_J] (at k_crit for a period-ratio population, at the
+        lowest S/N level otherwise), ``shell`` (index), and ``k_crit`` and ``tau`` (period-ratio
+        population) or ``level_m_lim`` [M_J] and ``level_weight`` (otherwise).
+
+    Raises
+    ------
+    gaiacbp.io.InputError
+        If the sample would not fit in memory.
+    ValueError
+        If no binary of the period law is accessible.
     """
     plan = plan_shells(model)
     p = model.planets
@@ -262,7 +408,8 @@ def run_forecast(model: ModelConfig, *, seed: int | None = None, mass_function=N
     det, n_res, n_strong, bins, m_lim, d = _shell_sums(
         key, mf, 1.0, jnp.asarray(plan.r_in), jnp.asarray(plan.r_out),
         jnp.asarray(plan.shell_of), jnp.asarray(plan.batch_of), detection_model(model),
-        model=model,
+        shells=_shell_settings(model.forecast), gaia=model.gaia, planets=model.planets,
+        binaries=model.binaries, p_max_day=accessible_p_max(model),
         n_total=int(plan.n_sample.sum()), n_shell=len(plan.r_out), edges_key=edges,
     )
     det = np.asarray(det)  # [batch, shell] Σ S over each batch's binaries

@@ -45,9 +45,7 @@ from gaiacbp.astrometry.injection import (
 )
 from gaiacbp.campaign import run_campaign
 from gaiacbp.config import ModelConfig
-from gaiacbp.io import InputError
-
-from .pdet import TABLE_KIND
+from gaiacbp.io import PDET_TABLE_KIND, InputError
 
 N_X_BINS: int = 10  # bins in ln(P_p/T)
 N_SNR_LEVELS: int = 48  # S/N levels of the step function
@@ -163,7 +161,7 @@ def build_pdet_table(model: ModelConfig, injections: int, out_campaign: str | Pa
     table = Table({"period_over_T": np.repeat(grid["x"], n_s),
                    "snr": np.tile(grid["snr"], n_x), "p_det": grid["prob"].ravel()})
     table.meta.update({
-        "kind": TABLE_KIND, "model": model_name, "title": model.title,
+        "kind": PDET_TABLE_KIND, "model": model_name, "title": model.title,
         "mission": model.gaia.mission, "duration_day": model.gaia.duration_day,
         "n_meas": model.gaia.n_meas, "precision": model.gaia.precision,
         "period_ratio": settings.period_ratio, "seed": seed, "injections": int(found.size),

@@ -30,13 +30,13 @@ the range where every planet is detectable (v < u_min, S = 1): E(t) = ∫_0^t e^
 t exprel(γt), t_m,j = clip(3(w_j − u_min)/2, 0, τ_j). (A binary with v_j ≥ u_cap contributes 0.)
 
 **Q̂ on the mass grid.** Q̂ is evaluated once per Λ at the centres c_g of the ln-mass bins of
-:func:`gaiacbp.selection.mass_grid`: the integral of e^{β(v−c_g)} S(v) over each half bin from the
-Taylor series of the integrand at c_g (order 8: remainder (30 h/2)^9/9! ≈ 1e-16 for the edge slope
-30), except in the bin holding the free knot M_max, where S'' jumps and the halves are
+:func:`gaiacbp.yields.selection.mass_grid`: the integral of e^{β(v−c_g)} S(v) over each half bin
+from the Taylor series of the integrand at c_g (order 8: remainder (30 h/2)^9/9! ≈ 1e-16 for the
+edge slope 30), except in the bin holding the free knot M_max, where S'' jumps and the halves are
 integrated by Gauss–Legendre split at M_max; then a running sum. Its derivatives follow from
 the recursion Q̂' = −βQ̂ + S, S' = −p, S^{(m)} = −s^{m−1} p (s the local slope of dN/dlnM); at
 any point v in bin g, Q̂(v) = Σ_{n≤K} Q̂^{(n)}(c_g) (v − c_g)^n/n! — the Taylor series of
-:mod:`gaiacbp.selection`, exact to (s h/2)^{K+1}/(K+1)!.
+:mod:`gaiacbp.yields.selection`, exact to (s h/2)^{K+1}/(K+1)!.
 
 **Compression.** The binaries enter through the points w_j, v_j and the factors e^{γτ_j}, e^{γ
 t_cap,j} (t_cap = 3(w − u_cap)/2 for w > u_cap) and E(τ_j), E(t_m,j), which depend on γ. These are
@@ -60,6 +60,7 @@ k ≤ k_crit e^t, which the mocks invert to draw each detected planet's k.
 """
 
 import math
+from functools import partial
 from typing import NamedTuple
 
 import jax
@@ -67,11 +68,13 @@ import jax.numpy as jnp
 import numpy as np
 
 from gaiacbp._jax import as_float, exprel
+from gaiacbp.config import ModelConfig
+from gaiacbp.io import InputError
 from gaiacbp.physics.orbits import mass_limit_mj
 from gaiacbp.population.massfunction import MassFunction, local_slope, log_pdf_u, survival
 from gaiacbp.population.periods import critical_period_ratio, log_norm
 
-from .selection import N_MOMENTS, compress
+from .selection import N_MOMENTS, Survey, compress, mass_grid, pad_rows, padded_size
 
 N_T_NODES: int = 20  # R: Chebyshev nodes in t = ln(k/k_crit) for the γ-dependent factors
 N_HALF: int = 8  # Taylor order of e^{β(v−c)} S(v) integrated over half bins
@@ -337,6 +340,48 @@ def detected_fractions(geom: PeriodGeometry, edges, mf: MassFunction, gamma, log
                      cumulative_fraction(geom.w, jnp.clip(geom.tau, 0.0, log_span), q, gamma,
                                          log_span), 0.0)
 
+# --- host arrays of a model's survey (padded, jitted; the likelihood's and the mocks') -------
+
+
+@partial(jax.jit, static_argnames=("rule", "log_span"))
+def _geometry_jit(survey: Survey, *, rule, log_span, snr_threshold, duration_day):
+    return binary_geometry(survey.m_bin, survey.mu, survey.e_bin, survey.p_bin, survey.distance,
+                           survey.sigma_m_uas, survey.n_meas, rule=rule, log_span=log_span,
+                           snr_threshold=snr_threshold, duration_day=duration_day)
+
+
+_compress_periods_jit = jax.jit(compress_periods, static_argnums=(4,))
+
+
+def period_geometry_padded(survey: Survey, model: ModelConfig):
+    """k_crit, w = ln M_lim(k_crit) and τ of every survey binary (host arrays of the survey's
+    length; padded, jitted path). The survey must carry ``mu`` and ``e_bin``."""
+    p, g = model.planets, model.gaia
+    n = survey.m_bin.shape[0]
+    if survey.e_bin is None or survey.mu is None:
+        raise InputError("survey: the period-ratio population needs each binary's eccentricity "
+                         "(column 'e_bin') and mass ratio")
+    n_pad = padded_size(n)
+    padded = Survey(*(jnp.asarray(pad_rows(x, n_pad, v)) for x, v in zip(
+        survey, (1.0, 1.0, 1.0, 1.0, 1.0, 0.5, 0.0), strict=True)))
+    geom = _geometry_jit(padded, rule=p.stability, log_span=math.log(p.period_ratio_span),
+                         snr_threshold=g.snr_threshold, duration_day=g.duration_day)
+    return PeriodGeometry(*(np.asarray(x)[:n] for x in geom))
+
+
+def compress_period_survey(geom: PeriodGeometry, model: ModelConfig, *, weights=None):
+    """:func:`gaiacbp.yields.periods.compress_periods` of host arrays (padded, jitted)."""
+    p = model.planets
+    n = len(geom.w)
+    n_pad = padded_size(n)
+    edges = mass_grid(p.mass_min_mj, p.mass_cap_mj, breaks_mj=(p.mass_turn_mj,))
+    wt = None if weights is None else jnp.asarray(pad_rows(weights, n_pad, 0.0))
+    return _compress_periods_jit(jnp.asarray(pad_rows(geom.w, n_pad, 0.0)),
+                                 jnp.asarray(pad_rows(geom.tau, n_pad, -1.0)),
+                                 jnp.asarray(pad_rows(np.ones(n, bool), n_pad, False)), edges,
+                                 math.log(p.period_ratio_span), weights=wt)
+
+
 
 __all__ = [
     "N_T_NODES",
@@ -345,10 +390,12 @@ __all__ = [
     "QhatCoefficients",
     "binary_geometry",
     "chebyshev_nodes",
+    "compress_period_survey",
     "compress_periods",
     "cumulative_fraction",
     "detected_fractions",
     "period_detection_sum",
+    "period_geometry_padded",
     "period_expected_yield",
     "qhat_at",
     "qhat_coefficients",

@@ -6,8 +6,8 @@ A planet of mass M_p at period ratio k = P_p/P_bin around survey binary j is det
 
 the step criterion of Sahlmann et al. (2015): S/N = a_1,p √N_m/σ_m above the threshold and the
 planet period covered by the mission of length T. M_lim,j(k) is the exact detection-limit mass
-(:func:`gaiacbp.orbits.mass_limit_mj`). For planets drawn from the mass function f_p (Λ), the
-detection probability of binary j is its survival function, r_det,j = S(M_lim,j | Λ), and the
+(:func:`gaiacbp.physics.orbits.mass_limit_mj`). For planets drawn from the mass function f_p (Λ),
+the detection probability of binary j is its survival function, r_det,j = S(M_lim,j | Λ), and the
 expected number of detections is
 
 .. math:: N_{exp}(Λ) = η \sum_j S(M_{lim,j} | Λ).
@@ -68,6 +68,20 @@ def mass_grid(m_min_mj, m_cap_mj, *, breaks_mj=(), bin_width=BIN_WIDTH):
     M_min, M_cap and every fixed break in ``breaks_mj`` (e.g. a hard M_max) are edges exactly,
     so that the Taylor series of each bin stays within one power-law segment; breaks outside
     (M_min, M_cap), and 0 ("no turnover"), are ignored.
+
+    Parameters
+    ----------
+    m_min_mj, m_cap_mj : float
+        Bounds of the mass function, M_min and M_cap [M_J].
+    breaks_mj : sequence of float, optional
+        Fixed knots [M_J] to make edges (default none).
+    bin_width : float, optional
+        Largest bin width in ln M (dimensionless; default :data:`BIN_WIDTH`, 0.005).
+
+    Returns
+    -------
+    jax.Array
+        Ascending bin edges in ln M [ln M_J], from ln M_min to ln M_cap.
     """
     lo, hi = math.log(m_min_mj), math.log(m_cap_mj)
     knots = sorted({lo, hi, *(math.log(b) for b in breaks_mj if b > 0 and lo < math.log(b) < hi)})
@@ -80,7 +94,34 @@ def mass_grid(m_min_mj, m_cap_mj, *, breaks_mj=(), bin_width=BIN_WIDTH):
 
 def mass_limits(m_bin, p_bin_day, distance_pc, sigma_m_uas, n_meas, *, period_ratio,
                 snr_threshold, duration_day):
-    """Detection-limit mass M_lim [M_J] at P_p = k P_bin and the accessibility k P_bin ≤ T."""
+    """Detection-limit mass M_lim [M_J] at P_p = k P_bin and the accessibility k P_bin ≤ T.
+
+    Parameters
+    ----------
+    m_bin : float or array
+        Total binary mass [M☉].
+    p_bin_day : float or array
+        Binary period [d].
+    distance_pc : float or array
+        Distance [pc].
+    sigma_m_uas : float or array
+        Single-measurement precision σ_m [µas].
+    n_meas : int, float or array
+        Number of measurements N_m.
+    period_ratio : float or array
+        k = P_p/P_bin (dimensionless).
+    snr_threshold : float or array
+        S/N threshold.
+    duration_day : float or array
+        Mission length T [d].
+
+    Returns
+    -------
+    m_lim : float or array
+        M_lim [M_J] at P_p = k P_bin.
+    accessible : bool or array
+        Whether k P_bin ≤ T.
+    """
     p_planet = as_float(period_ratio) * as_float(p_bin_day)
     m_lim = mass_limit_mj(m_bin, p_planet, distance_pc, sigma_m_uas, n_meas, snr_threshold)
     return m_lim, p_planet <= duration_day
@@ -92,7 +133,7 @@ class Survey(NamedTuple):
     m_bin: jax.Array  # total binary mass [M☉]
     p_bin: jax.Array  # binary period [d]
     distance: jax.Array  # [pc]
-    sigma_m: jax.Array  # single-measurement precision [µas]
+    sigma_m_uas: jax.Array  # single-measurement precision [µas]
     n_meas: jax.Array  # number of measurements
     # for the period-ratio population's stability limit (None where not needed)
     mu: jax.Array | None = None  # M2/(M1+M2)
@@ -100,8 +141,27 @@ class Survey(NamedTuple):
 
 
 def survey_mass_limits(survey: Survey, *, period_ratio, snr_threshold, duration_day):
-    """:func:`mass_limits` for every binary of ``survey``."""
-    return mass_limits(survey.m_bin, survey.p_bin, survey.distance, survey.sigma_m,
+    """:func:`mass_limits` for every binary of ``survey``.
+
+    Parameters
+    ----------
+    survey : Survey
+        The binaries (masses [M☉], periods [d], distances [pc], σ_m [µas]).
+    period_ratio : float or array
+        k = P_p/P_bin (dimensionless).
+    snr_threshold : float or array
+        S/N threshold.
+    duration_day : float or array
+        Mission length T [d].
+
+    Returns
+    -------
+    m_lim : jax.Array
+        M_lim [M_J] per binary.
+    accessible : jax.Array
+        Per binary, whether k P_bin ≤ T (bool).
+    """
+    return mass_limits(survey.m_bin, survey.p_bin, survey.distance, survey.sigma_m_uas,
                        survey.n_meas, period_ratio=period_ratio, snr_threshold=snr_threshold,
                        duration_day=duration_day)
 
@@ -109,7 +169,30 @@ def survey_mass_limits(survey: Survey, *, period_ratio, snr_threshold, duration_
 def survey_expected_yield(survey: Survey, eta, mf: MassFunction, *, period_ratio, edges,
                           snr_threshold, duration_day):
     """N_exp for a survey table and population parameters, differentiable in η, the mass
-    function and the period ratio (compression is redone, O(survey) per call)."""
+    function and the period ratio (compression is redone, O(survey) per call).
+
+    Parameters
+    ----------
+    survey : Survey
+        The binaries (masses [M☉], periods [d], distances [pc], σ_m [µas]).
+    eta : float or array
+        Occurrence η: planets per binary.
+    mf : MassFunction
+        The mass function Λ (masses [M_J]).
+    period_ratio : float or array
+        k = P_p/P_bin (dimensionless).
+    edges : jax.Array
+        Bin edges in ln M [ln M_J] (:func:`mass_grid`).
+    snr_threshold : float or array
+        S/N threshold.
+    duration_day : float or array
+        Mission length T [d].
+
+    Returns
+    -------
+    jax.Array
+        N_exp, the expected number of detections (a scalar).
+    """
     m_lim, acc = survey_mass_limits(survey, period_ratio=period_ratio,
                                     snr_threshold=snr_threshold, duration_day=duration_day)
     return expected_yield(compress(m_lim, acc, edges), eta, mf)[0]
@@ -119,19 +202,46 @@ SURVEY_PAD: int = 4096  # surveys are padded to a multiple of this on the jitted
 
 
 def padded_size(n: int, unit: int = SURVEY_PAD) -> int:
-    """Smallest multiple of ``unit`` (at least ``unit``) holding ``n`` rows."""
+    """Smallest multiple of ``unit`` (at least ``unit``) holding ``n`` rows.
+
+    Parameters
+    ----------
+    n : int
+        Number of rows.
+    unit : int, optional
+        Padding unit (default :data:`SURVEY_PAD`, 4096).
+
+    Returns
+    -------
+    int
+    """
     return max(unit, unit * math.ceil(n / unit))
 
 
 def pad_rows(x, n_pad: int, value=0.0) -> np.ndarray:
-    """``x`` padded along its first axis to ``n_pad`` rows (on the host: no per-shape compile)."""
+    """``x`` padded along its first axis to ``n_pad`` rows (on the host: no per-shape compile).
+
+    Parameters
+    ----------
+    x : array_like
+        Array of at least one dimension, with at most ``n_pad`` rows.
+    n_pad : int
+        Number of rows of the result.
+    value : float, optional
+        Value of the padding rows (default 0).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``x`` followed by ``n_pad − len(x)`` rows of ``value``.
+    """
     x = np.asarray(x)
     return np.pad(x, [(0, n_pad - x.shape[0])] + [(0, 0)] * (x.ndim - 1), constant_values=value)
 
 
 @jax.jit
 def _levels_jit(survey: Survey, period_ratio, detection):
-    return detection_levels(survey.m_bin, survey.p_bin, survey.distance, survey.sigma_m,
+    return detection_levels(survey.m_bin, survey.p_bin, survey.distance, survey.sigma_m_uas,
                             survey.n_meas, period_ratio=period_ratio, detection=detection)
 
 
@@ -157,7 +267,20 @@ def pad_levels(levels: "Levels", n_pad: int) -> "Levels":
 
 def compress_levels_padded(levels: "Levels", edges) -> CompressedSurvey:
     """:func:`compress_levels` (one segment) on a padded, jitted path; padding rows have
-    weight 0."""
+    weight 0.
+
+    Parameters
+    ----------
+    levels : Levels
+        M_lim,b [M_J] and weights ΔP_b per S/N level and binary, shape [B, n].
+    edges : array_like
+        Bin edges in ln M [ln M_J] (:func:`mass_grid`).
+
+    Returns
+    -------
+    CompressedSurvey
+        One segment (S = 1).
+    """
     return _compress_levels_jit(pad_levels(levels, padded_size(levels.m_lim.shape[1])),
                                 jnp.asarray(edges))
 
@@ -197,7 +320,20 @@ class DetectionModel(NamedTuple):
 
 
 def step_detection(snr_threshold, duration_day) -> DetectionModel:
-    """The paper's step criterion: P_det = 1[S/N ≥ threshold] 1[P_p ≤ T]."""
+    """The paper's step criterion: P_det = 1[S/N ≥ threshold] 1[P_p ≤ T].
+
+    Parameters
+    ----------
+    snr_threshold : float
+        S/N threshold.
+    duration_day : float
+        Mission length T [d].
+
+    Returns
+    -------
+    DetectionModel
+        One S/N level at ``snr_threshold`` with P_det = 1 up to P_p/T = 1.
+    """
     return DetectionModel(np.array([float(snr_threshold)]), np.zeros(1), np.ones((1, 1)),
                           np.array(1.0), np.array(float(duration_day)))
 
@@ -224,7 +360,31 @@ class Levels(NamedTuple):
 def detection_levels(m_bin, p_bin_day, distance_pc, sigma_m_uas, n_meas, *, period_ratio,
                      detection: DetectionModel) -> Levels:
     """M_lim at every S/N level of ``detection`` and the level weights ΔP_b(P_p/T), for planets
-    at P_p = k P_bin (the step criterion: one level, weight 1[P_p ≤ T])."""
+    at P_p = k P_bin (the step criterion: one level, weight 1[P_p ≤ T]).
+
+    Parameters
+    ----------
+    m_bin : float or array
+        Total binary masses [M☉].
+    p_bin_day : float or array
+        Binary periods [d].
+    distance_pc : float or array
+        Distances [pc].
+    sigma_m_uas : float or array
+        Single-measurement precision σ_m [µas].
+    n_meas : int, float or array
+        Number of measurements N_m.
+    period_ratio : float or array
+        k = P_p/P_bin (dimensionless).
+    detection : DetectionModel
+        The S/N levels and P_det.
+
+    Returns
+    -------
+    Levels
+        ``m_lim`` M_lim,b [M_J] and ``weight`` ΔP_b (dimensionless), each of shape [B, ...]:
+        the B levels, then the inputs' broadcast shape.
+    """
     p_planet = as_float(period_ratio) * as_float(p_bin_day)
     m_lim = jax.vmap(lambda s: mass_limit_mj(m_bin, p_planet, distance_pc, sigma_m_uas, n_meas,
                                              s))(detection.snr)
@@ -234,7 +394,25 @@ def detection_levels(m_bin, p_bin_day, distance_pc, sigma_m_uas, n_meas, *, peri
 def compress_levels(levels: Levels, edges, *, segments=None, n_segments=None,
                     weights=None) -> CompressedSurvey:
     """:func:`compress` of every level with its weights ΔP_b, summed: Σ_j r_det,j compressed
-    (one level of weight 0/1 is exactly :func:`compress` of the step criterion)."""
+    (one level of weight 0/1 is exactly :func:`compress` of the step criterion).
+
+    Parameters
+    ----------
+    levels : Levels
+        M_lim,b [M_J] and weights ΔP_b per S/N level and binary, shape [B, n].
+    edges : jax.Array
+        Bin edges in ln M [ln M_J] (:func:`mass_grid`).
+    segments : array of int, optional
+        Segment of each binary, in [0, n_segments) (as for :func:`compress`).
+    n_segments : int, optional
+        Number of segments S.
+    weights : float or array, optional
+        Further weight of each binary, multiplying ΔP_b (dimensionless).
+
+    Returns
+    -------
+    CompressedSurvey
+    """
     out = None
     for b in range(levels.m_lim.shape[0]):
         w = levels.weight[b] if weights is None else levels.weight[b] * as_float(weights)
@@ -247,7 +425,20 @@ def compress_levels(levels: Levels, edges, *, segments=None, n_segments=None,
 
 
 def detection_probability(m_planet_mj, levels: Levels):
-    """P_det of a planet of mass M around each binary: Σ_b ΔP_b 1[M ≥ M_lim,b]."""
+    """P_det of a planet of mass M around each binary: Σ_b ΔP_b 1[M ≥ M_lim,b].
+
+    Parameters
+    ----------
+    m_planet_mj : float or array
+        Planet mass M [M_J].
+    levels : Levels
+        M_lim,b [M_J] and ΔP_b per S/N level and binary, shape [B, n].
+
+    Returns
+    -------
+    jax.Array
+        P_det per binary (dimensionless), shape [n].
+    """
     above = as_float(m_planet_mj) >= levels.m_lim
     return jnp.sum(jnp.where(above, levels.weight, 0.0), axis=0)
 
@@ -258,6 +449,26 @@ def compress(m_lim_mj, accessible, edges, *, segments=None, n_segments=None, wei
     ``segments`` (integer ids in [0, n_segments)) splits the survey into independent groups —
     shells, or batches for Monte-Carlo errors — which become the leading axis of the result.
     ``weights`` (optional) counts each binary fractionally.
+
+    Parameters
+    ----------
+    m_lim_mj : array
+        Detection-limit masses M_lim [M_J], shape [n].
+    accessible : array of bool
+        Whether each binary counts (e.g. k P_bin ≤ T); the others get weight 0.
+    edges : jax.Array
+        Bin edges in ln M [ln M_J] (:func:`mass_grid`), shape [G + 1].
+    segments : array of int, optional
+        Segment of each binary, shape [n].
+    n_segments : int, optional
+        Number of segments S (with ``segments``).
+    weights : array, optional
+        Weight of each binary (dimensionless).
+
+    Returns
+    -------
+    CompressedSurvey
+        ``n_below`` [S], ``counts`` [S, G], ``moments`` [S, G, K] and ``centres`` [G] [ln M_J].
     """
     u = jnp.log(as_float(m_lim_mj))
     w = jnp.where(accessible, 1.0, 0.0)
@@ -288,7 +499,20 @@ def compress(m_lim_mj, accessible, edges, *, segments=None, n_segments=None, wei
 
 
 def detection_sum(cs: CompressedSurvey, mf: MassFunction):
-    """Σ_j S(M_lim,j | Λ): the expected detections per planet-hosting rate (η = 1)."""
+    """Σ_j S(M_lim,j | Λ): the expected detections per planet-hosting rate (η = 1).
+
+    Parameters
+    ----------
+    cs : CompressedSurvey
+        The compressed survey.
+    mf : MassFunction
+        The mass function Λ (masses [M_J]), with the M_min and M_cap of the survey's grid.
+
+    Returns
+    -------
+    jax.Array
+        Σ_j S(M_lim,j | Λ) per segment, shape [S].
+    """
     u = cs.centres
     s_g = survival(jnp.exp(u), mf)
     p_g = jnp.exp(log_pdf_u(u, mf))
@@ -302,7 +526,22 @@ def detection_sum(cs: CompressedSurvey, mf: MassFunction):
 
 
 def expected_yield(cs: CompressedSurvey, eta, mf: MassFunction):
-    """N_exp = η Σ_j S(M_lim,j | Λ) for a compressed survey (differentiable in η and Λ)."""
+    """N_exp = η Σ_j S(M_lim,j | Λ) for a compressed survey (differentiable in η and Λ).
+
+    Parameters
+    ----------
+    cs : CompressedSurvey
+        The compressed survey.
+    eta : float or array
+        Occurrence η: planets per binary.
+    mf : MassFunction
+        The mass function Λ (masses [M_J]).
+
+    Returns
+    -------
+    jax.Array
+        N_exp per segment, shape [S].
+    """
     return as_float(eta) * detection_sum(cs, mf)
 
 
