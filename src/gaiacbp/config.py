@@ -1,7 +1,7 @@
 """Model files (TOML) → a typed, validated configuration.
 
 A model file has the sections ``[binaries]``, ``[planets]``, ``[gaia]``, ``[forecast]`` (and
-``[priors]`` for inference, see :mod:`gaiacbp.inference.likelihood`); every assumption of the
+``[priors]`` for inference, see :mod:`gaiacbp.inference.numpyro_model`); every assumption of the
 forward model is a named setting (:data:`SCHEMA`). A file may say ``extends = "other.toml"``
 (relative to itself) and then gives only what differs. ``--set section.key=value`` overrides apply
 last. Every error is a :class:`ConfigError` whose one-line message names the file, the key and what
