@@ -188,6 +188,38 @@ def int_column(table: Table, name: str, where: str, required: bool = True) -> np
     return vals.astype(np.int64)
 
 
+_TRUE, _FALSE = ("true", "1"), ("false", "0")  # the spellings a boolean cell may take
+
+
+def bool_column(table: Table, name: str, where: str) -> np.ndarray:
+    """Column ``name`` of ``table`` as booleans, meaning in every format what it meant when
+    written: a boolean column as it is, integers 0/1, text ``True``/``False``/``true``/
+    ``false``/``1``/``0`` (CSV has no boolean type: astropy reads such a column as text, and
+    any non-empty text would be True). Anything else, or a missing value, is refused naming
+    the first bad row."""
+    col = table[name]
+    if getattr(col, "mask", None) is not None and np.any(col.mask):
+        row = int(np.flatnonzero(col.mask)[0]) + 1
+        raise InputError(f"{where}: row {row}, column {name!r}: missing value")
+    vals = np.asarray(col)
+    if vals.dtype.kind == "b":
+        return vals.astype(bool)
+    if vals.dtype.kind in "iuf":
+        bad = ~np.isin(vals, (0, 1))
+        out = vals == 1
+    elif vals.dtype.kind in "US":
+        text = np.char.lower(np.char.strip(vals.astype(str)))
+        bad = ~np.isin(text, _TRUE + _FALSE)
+        out = np.isin(text, _TRUE)
+    else:
+        raise InputError(f"{where}: column {name!r} must hold booleans, not {vals.dtype}")
+    if bad.any():
+        row = int(np.flatnonzero(bad)[0])
+        raise InputError(f"{where}: row {row + 1}, column {name!r}: {vals[row].item()!r}; expected "
+                         f"True/False, true/false or 1/0")
+    return out
+
+
 def check_unique(values: np.ndarray, column: str, where: str) -> None:
     """Refuse duplicate ids, naming the first repeated row."""
     seen: dict = {}
@@ -388,6 +420,7 @@ __all__ = [
     "PDET_TABLE_KIND",
     "REFERENCE_TABLE",
     "PdetTable",
+    "bool_column",
     "check_memory",
     "check_unique",
     "columns_from_table",

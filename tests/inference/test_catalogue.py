@@ -16,7 +16,7 @@ from gaiacbp.config import load_model, models_dir
 from gaiacbp.inference.catalogue import read_detections, read_survey
 from gaiacbp.inference.data import prepare_data, survey_arrays
 from gaiacbp.inference.likelihood import log_phi_term
-from gaiacbp.io import InputError, write_table
+from gaiacbp.io import InputError, bool_column, write_table
 from gaiacbp.population.inclination import log_measured_normal_density
 
 MODEL_PATH = models_dir() / "inference" / "default.toml"
@@ -350,3 +350,39 @@ def test_sigma_m_from_gmag_csv(tmp_path, model):
     s = read_survey(write(t, tmp_path, "s.csv"), model)
     np.testing.assert_allclose(s["sigma_m"], sigma_paper2015(t["gmag"].value), rtol=1e-12)
     np.testing.assert_allclose(s["distance"], [10.0, 20.0, 35.0, 50.0, 80.0])
+
+
+# --- booleans mean the same in every format ---------------------------------------------------
+
+@pytest.mark.parametrize("resolved", [[False, True, False], [True, True, True]])
+def test_nodes_resolved_reads_the_same_from_csv_as_from_ecsv(tmp_path, model, resolved):
+    """CSV has no boolean type: astropy reads ``False`` as the text "False", which NumPy would
+    turn into True. The catalogue reads what was written, in every format."""
+    ids = read_survey(write(survey_table(), tmp_path, "survey.ecsv"), model)["id"]
+    t = detection_table()
+    t["nodes_resolved"] = resolved
+    got = {}
+    for ext in ("ecsv", "csv", "fits"):
+        cols, _ = read_detections(write(t, tmp_path, f"d.{ext}"), ids)
+        got[ext] = cols["nodes_resolved"]
+    for ext, v in got.items():
+        assert v.dtype == bool and v.tolist() == resolved, (ext, v)
+
+
+@pytest.mark.parametrize("cells, expected", [
+    (["True", "false", "1", " 0 "], [True, False, True, False]),
+    ([1, 0, 1, 1], [True, False, True, True]),
+    ([True, False, False, True], [True, False, False, True]),
+])
+def test_bool_column_spellings(cells, expected):
+    t = QTable({"flag": cells})
+    assert bool_column(t, "flag", "t.csv").tolist() == expected
+
+
+@pytest.mark.parametrize("cells, needle", [
+    (["True", "yes"], "row 2, column 'flag': 'yes'"),
+    ([0, 2], "row 2, column 'flag'"),
+    (["False", ""], "row 2, column 'flag'"),
+])
+def test_bool_column_refuses_what_is_not_a_boolean(cells, needle):
+    refused(lambda: bool_column(QTable({"flag": cells}), "flag", "t.csv"), "t.csv", needle)

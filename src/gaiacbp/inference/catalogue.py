@@ -48,6 +48,7 @@ from gaiacbp.config import SCHEMA, ModelConfig
 from gaiacbp.io import (
     Column,
     InputError,
+    bool_column,
     check_unique,
     columns_from_table,
     read_table,
@@ -162,7 +163,7 @@ def detection_columns(table, survey_ids: np.ndarray, where: str = "detections"
     if angles:
         if "nodes_resolved" not in table.colnames:
             raise InputError(f"{where}: missing column 'nodes_resolved' (or give 'phi')")
-        cols["nodes_resolved"] = np.asarray(table["nodes_resolved"], dtype=bool)
+        cols["nodes_resolved"] = bool_column(table, "nodes_resolved", where)
     return cols, _hosts(table, cols, survey_ids, where)
 
 
