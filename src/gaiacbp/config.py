@@ -11,7 +11,7 @@ was expected; an unknown key suggests the nearest valid one.
 import difflib
 import math
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -456,11 +456,12 @@ def build(flat: dict[str, Any], where: str, meta: dict | None = None) -> ModelCo
         n_meas = scaled_n_meas(duration)
     else:
         n_meas = mission.n_meas
-    pdet_path = _pdet_path(g, at("gaia.pdet_table"))
-    pdet = (read_pdet_table(pdet_path, duration_day=duration * 365.25)
-            if g["detection"] == "injection_recovery" else None)
     gaia = GaiaConfig(g["mission"], duration, n_meas, g["precision"], g["colour_term"],
-                      g["precision_scale"], g["snr_threshold"], g["detection"], pdet_path, pdet)
+                      g["precision_scale"], g["snr_threshold"], g["detection"],
+                      _pdet_path(g, at("gaia.pdet_table")))
+    if gaia.detection == "injection_recovery":
+        gaia = replace(gaia, pdet=read_pdet_table(gaia.pdet_table,
+                                                  duration_day=gaia.duration_day))
     if g["detection"] == "injection_recovery" and p["period_ratio_law"] != "fixed":
         raise ConfigError(f"{at('gaia.detection')}: gaia.detection = \"injection_recovery\" "
                           "is built for the fixed period ratio; with planets.period_ratio_law "

@@ -56,14 +56,16 @@ import numpy as np
 
 from gaiacbp.population.inclination import mutual_inclination_candidates
 
-from .epochs import EpochBatch, Epochs, pad_epochs, pad_rows
+from .epochs import EpochBatch, Epochs, pad_epochs
 from .fitting import (
     CascadeResult,
     FitConfig,
     false_alarm_threshold,
     fit_cascade,
     orbit_solution,
+    pad_row_indices,
     padded_length,
+    take_systems,
 )
 from .model import design_matrix, planet_mass_from_reflex
 from .posterior import laplace_posterior, mutual_inclinations
@@ -235,15 +237,11 @@ def _valid(e: Epochs) -> np.ndarray:
 def _fit(t, psi, f, w, s, mask, is_binary, span, config) -> CascadeResult:
     """The cascade on rows padded to a multiple of :data:`CHUNK` (one compiled shape)."""
     n = t.shape[0]
-    idx = pad_rows(np.arange(n), n + (-n % CHUNK))
+    idx = pad_row_indices(np.arange(n), n + (-n % CHUNK))
     res = fit_cascade(t[idx], psi[idx], f[idx], w[idx], s[idx], mask[idx],
                       is_binary=np.asarray(is_binary)[idx], config=config, span_day=span,
                       chunk_size=CHUNK, bucket=False)
-    return jax.tree_util.tree_map(lambda x: np.asarray(x)[:n], res)
-
-
-def _take(res: CascadeResult, j: int) -> CascadeResult:
-    return jax.tree_util.tree_map(lambda x: np.asarray(x)[j], res)
+    return take_systems(res, slice(None, n))
 
 
 def _std(x):
@@ -396,7 +394,7 @@ def _laplace_errors(fits: _Fits, j: int, two_orbit: bool, host: Host, key):
     """Laplace draws of source ``j``'s reported model, and which lie inside the support."""
     t, psi, f, w, s, mask = (a[j] for a in fits.rows)
     m_host = host.m_host_msun
-    post = laplace_posterior(EpochBatch(t, psi, f, w, s, mask), _take(fits.res, j),
+    post = laplace_posterior(EpochBatch(t, psi, f, w, s, mask), take_systems(fits.res, j),
                              is_binary=two_orbit,
                              m_bin=float(m_host) if np.isfinite(m_host) else 1.0, key=key,
                              n_samples=fits.n_samples, config=fits.config, span_day=fits.span)

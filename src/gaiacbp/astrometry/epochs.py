@@ -10,8 +10,7 @@ reference point (ra0, dec0) with its error σ [mas] (NaN where only the geometry
     w = (Δα* + μ_α* t) sin ψ + (Δδ + μ_δ t) cos ψ + ϖ f_AL + orbit terms + noise.
 
 :func:`pad_epochs` stacks many sources into (n_sources, n_max) arrays with a mask
-(:class:`EpochBatch`), for the batched JAX fitter and the posteriors; :func:`pad_rows` fills a
-chunk of rows to its compiled length.
+(:class:`EpochBatch`), for the batched JAX fitter and the posteriors.
 
 Gaia DR4 epoch astrometry (VOTable)
 -----------------------------------
@@ -161,21 +160,6 @@ def pad_epochs(epochs: Sequence[Epochs], n_max: int | None = None) -> EpochBatch
     return EpochBatch(**out, mask=mask)
 
 
-
-def pad_rows(rows, size: int) -> np.ndarray:
-    """Row indices filled up to ``size`` with copies of the last, so that every chunk of a
-    compiled batch has one shape (the copies' results are dropped).
-
-    Parameters
-    ----------
-    rows : 1-d integer array of row indices (at least one).
-    size : the chunk's length (≥ ``len(rows)``).
-
-    Returns
-    -------
-    (size,) integer array: ``rows``, then ``size − len(rows)`` copies of ``rows[-1]``.
-    """
-    return np.concatenate([rows, np.full(size - len(rows), rows[-1])])
 
 # --- combining CCDs ------------------------------------------------------------------------------
 
@@ -506,7 +490,6 @@ __all__ = [
     "epochs_table",
     "fov_from_transit_id",
     "pad_epochs",
-    "pad_rows",
     "read_epochs",
     "write_epochs",
 ]

@@ -22,6 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from gaiacbp.physics.orbits import snr
 from gaiacbp.population.inclination import orbit_normal
 
 from .detection import MIN_TRANSITS
@@ -139,16 +140,18 @@ def true_signals(system: CircumbinarySystem, n_transits, sigma_mas) -> dict[str,
     -------
     dict
         ``binary_a0_mas``, ``planet_a0_mas``: the photocentre orbits' semi-major axes [mas];
-        ``binary_snr``, ``planet_snr``: a₀ √N / σ; ``phi_deg``: the mutual inclination [deg].
+        ``binary_snr``, ``planet_snr``: a₀ √N / σ (:func:`gaiacbp.physics.orbits.snr`, both
+        in mas); ``phi_deg``: the mutual inclination [deg].
     """
     orbits = jax.tree_util.tree_map(np.asarray, system_orbits(system))
-    root_n = np.sqrt(np.asarray(n_transits, float))
-    sig = np.asarray(sigma_mas, float)
+    n, sig = np.asarray(n_transits, float), np.asarray(sigma_mas, float)
     nb = np.asarray(orbit_normal(system.inc_bin, system.node_bin))
     npl = np.asarray(orbit_normal(system.inc_planet, system.node_planet))
     cos_phi = np.clip(np.sum(nb * npl, axis=-1), -1.0, 1.0)
-    return {"binary_a0_mas": orbits.binary.a_mas, "binary_snr": orbits.binary.a_mas * root_n / sig,
-            "planet_a0_mas": orbits.planet.a_mas, "planet_snr": orbits.planet.a_mas * root_n / sig,
+    return {"binary_a0_mas": orbits.binary.a_mas,
+            "binary_snr": np.asarray(snr(orbits.binary.a_mas, sig, n)),
+            "planet_a0_mas": orbits.planet.a_mas,
+            "planet_snr": np.asarray(snr(orbits.planet.a_mas, sig, n)),
             "phi_deg": np.degrees(np.arccos(cos_phi))}
 
 

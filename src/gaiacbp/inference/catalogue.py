@@ -283,9 +283,6 @@ def detection_table(post: "PosteriorSamples", host_id, *, key, n_samples: int = 
     ------
     ValueError : a single star among the systems, or not one host id per system.
     """
-    import astropy.units as u
-    from astropy.table import QTable
-
     from gaiacbp.astrometry.posterior.core import circular_mean_mod_pi, ess_fraction
 
     isb = np.atleast_1d(post.is_binary)

@@ -41,6 +41,7 @@ from gaiacbp.yields.selection import (
     Survey,
     compress_levels_padded,
     mass_grid,
+    pad_rows,
     padded_size,
     smooth_detection_curve,
     survey_levels_padded,
@@ -124,9 +125,8 @@ def fixed_population(model: ModelConfig) -> FixedPopulation:
 
 
 def _pad(x, n_pad: int, value):
-    """``x`` (rows first) padded with ``value`` to ``n_pad`` rows, as a JAX array."""
-    x = np.asarray(x, dtype=float)
-    return jnp.asarray(np.concatenate([x, np.full((n_pad - len(x), *x.shape[1:]), value)]))
+    """``x`` (rows first) as float64 padded with ``value`` to ``n_pad`` rows, a JAX array."""
+    return jnp.asarray(pad_rows(np.asarray(x, dtype=float), n_pad, value))
 
 
 def survey_arrays(cols: dict) -> Survey:

@@ -56,7 +56,7 @@ from astropy.table import QTable
 
 from gaiacbp.astrometry.detection import snapped_span
 from gaiacbp.astrometry.epochs import EpochBatch
-from gaiacbp.astrometry.fitting import CascadeResult, FitConfig
+from gaiacbp.astrometry.fitting import FitConfig, take_systems
 from gaiacbp.astrometry.injection import recovered
 from gaiacbp.astrometry.model import CircumbinarySystem
 from gaiacbp.astrometry.observe import FIT_CHUNK, Observation, Search, observe, search
@@ -132,12 +132,6 @@ def _fitted_systems(arrays: dict, pl: dict, rows) -> CircumbinarySystem:
         pmdec=jnp.zeros(len(rows)))
 
 
-def _take(res: CascadeResult, sub) -> CascadeResult:
-    """The rows ``sub`` of a cascade result (its fits' fields and its own arrays)."""
-    return type(res)(*(type(x)(*(np.asarray(y)[sub] for y in x)) if hasattr(x, "_fields")
-                       else np.asarray(x)[sub] for x in res))
-
-
 def _posterior_detections(key_post, key_tab, obs: Observation, found: Search, det_rows,
                           host_rows, arrays: dict, ids, model: ModelConfig, *, span: float,
                           n_samples: int):
@@ -146,7 +140,7 @@ def _posterior_detections(key_post, key_tab, obs: Observation, found: Search, de
     resampled to ``n_samples`` per detection, those outside the mass support removed. Returns
     (table, kept: a mask over ``det_rows``, the removed hosts' ids)."""
     fit_index = {r: i for i, r in enumerate(found.rows)}
-    res_d = _take(found.result, [fit_index[r] for r in det_rows])
+    res_d = take_systems(found.result, [fit_index[r] for r in det_rows])
     e = obs.epochs
     data = EpochBatch(*(np.asarray(x)[det_rows] for x in e))
     m_bin = np.asarray(arrays["m1"] + arrays["m2"])[host_rows]

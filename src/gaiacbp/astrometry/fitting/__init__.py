@@ -23,8 +23,10 @@ from .cascade import (
     fit_cascade,
     fit_epochs,
     orbit_solution,
+    pad_row_indices,
     padded_length,
     planet_mass_mj,
+    take_systems,
 )
 from .core import FitConfig
 from .periodogram import FrequencyGrid, frequency_grid, trial_periods
@@ -43,7 +45,9 @@ __all__ = [
     "fit_epochs",
     "frequency_grid",
     "orbit_solution",
+    "pad_row_indices",
     "padded_length",
     "planet_mass_mj",
+    "take_systems",
     "trial_periods",
 ]

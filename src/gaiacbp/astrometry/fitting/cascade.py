@@ -348,6 +348,27 @@ def _clean_rows(t_day, psi, parallax_factor, w_mas, sigma_mas, mask):
     return single, t, ps, f, w, wt, m, n_obs
 
 
+def pad_row_indices(rows, size: int) -> np.ndarray:
+    """Row indices filled up to ``size`` with copies of the last, so that every chunk of a
+    compiled batch has one shape (the copies' results are dropped).
+
+    Parameters
+    ----------
+    rows : 1-d integer array of row indices (at least one).
+    size : the chunk's length (≥ ``len(rows)``).
+
+    Returns
+    -------
+    (size,) integer array: ``rows``, then ``size − len(rows)`` copies of ``rows[-1]``.
+    """
+    return np.concatenate([rows, np.full(size - len(rows), rows[-1])])
+
+
+def take_systems(result: CascadeResult, rows) -> CascadeResult:
+    """The systems ``rows`` (indices or a slice) of a cascade result, every field as NumPy."""
+    return jax.tree_util.tree_map(lambda x: np.asarray(x)[rows], result)
+
+
 def _fit_chunks(rows, isb, jobs, chunk, grid, config, progress):
     """Fit the chunks of a :func:`chunk_plan` (``rows``: t, ψ, f_AL, w, weight) and return the
     :class:`CascadeResult` of NumPy arrays in the input order."""
@@ -363,12 +384,11 @@ def _fit_chunks(rows, isb, jobs, chunk, grid, config, progress):
         it = tqdm(jobs, desc="orbit fits", unit="chunk")
     pieces = []
     for sel, width in it:
-        idx = np.concatenate([sel, np.full(chunk - sel.size, sel[-1])])
+        idx = pad_row_indices(sel, chunk)
         cols = slice(0, width)
         res = _cascade_batch(t[idx, cols], ps[idx, cols], f[idx, cols], w[idx, cols],
                              wt[idx, cols], isb[idx], grid, config)
-        res = jax.tree_util.tree_map(lambda x, k=sel.size: np.asarray(x)[:k], res)
-        pieces.append((sel, res))
+        pieces.append((sel, take_systems(res, slice(None, sel.size))))
     where = np.concatenate([sel for sel, _ in pieces])
     inverse = np.empty(n_sys, int)
     inverse[where] = np.arange(n_sys)

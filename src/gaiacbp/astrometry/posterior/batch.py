@@ -8,8 +8,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..epochs import EpochBatch, pad_rows
-from ..fitting import CascadeResult
+from ..epochs import EpochBatch
+from ..fitting import CascadeResult, pad_row_indices
 from .core import (
     Bounds,
     PosteriorSamples,
@@ -106,14 +106,14 @@ def _diagnostics(n: int) -> dict:
 def _chunks(isb, chunk_size: int) -> list:
     """The chunks a method draws, as (n_orb, rows, padded rows): the binaries' (two orbits)
     first, then the single stars'; where a model has more chunks than one, each is padded to
-    ``chunk_size`` with copies of its last system (:func:`gaiacbp.astrometry.epochs.pad_rows`:
-    one compile per chunk size)."""
+    ``chunk_size`` with copies of its last system
+    (:func:`gaiacbp.astrometry.fitting.pad_row_indices`: one compile per chunk size)."""
     jobs = []
     for n_orb, sel in ((2, isb), (1, ~isb)):
         idx = np.flatnonzero(sel)
         for c0 in range(0, len(idx), chunk_size):
             rows = idx[c0:c0 + chunk_size]
-            jobs.append((n_orb, rows, pad_rows(rows, chunk_size) if len(idx) > chunk_size
+            jobs.append((n_orb, rows, pad_row_indices(rows, chunk_size) if len(idx) > chunk_size
                          else rows))
     return jobs
 
