@@ -23,6 +23,7 @@ RANK = {
     "astrometry": 3,
     "config": 4,
     "yields": 5,
+    "survey": 5.5,  # a real search: astrometry + yields below, inference above
     "inference": 6,
     "plots": 7,
     "cli": 8,

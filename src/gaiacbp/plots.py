@@ -351,6 +351,64 @@ def plot_epoch_orbits(epochs, linear, orbits, path, *, labels=(), title=""):
     return save(fig, path)
 
 
+def plot_search_summary(candidates, detections, path, *, title=""):
+    """``gaiacbp search``'s summary: each source's planet Δχ² against the threshold (by class),
+    and the detections in the mass–period plane with their errors (median ± standard
+    deviation of the posterior samples)."""
+    fig, (ax, bx) = subplots(2, figsize=(11.0, 4.4))
+    thr = float(candidates["threshold"][0])
+    err = float(candidates["threshold_err"][0])
+    d = np.maximum(np.asarray(candidates["delta_chi2_planet"], float), 1e-2)
+    n = np.asarray(candidates["n_transits"], float)
+    cls = np.asarray(candidates["classification"]).astype(str)
+    for k, name in enumerate(sorted(set(cls))):
+        sel = cls == name
+        ax.plot(n[sel], d[sel], ".", ms=3, color=f"C{k}", label=f"{name} ({sel.sum()})")
+    ax.axhline(thr, color="k", lw=1.0)
+    ax.axhspan(thr - err, thr + err, color="0.8", zorder=0)
+    ax.set_yscale("log")
+    ax.set_xlabel("transits")
+    ax.set_ylabel("Δχ² of the second orbit")
+    ax.set_title(f"threshold Δχ² = {thr:.1f} ± {err:.1f}", fontsize=9)
+    ax.legend(fontsize=7, markerscale=3)
+    if detections is not None and len(detections):
+        def val(col):
+            return np.asarray(getattr(detections[col], "value", detections[col]), float)
+
+        bx.errorbar(val("period"), val("mass"), xerr=val("period_err"), yerr=val("mass_err"),
+                    fmt="o", ms=4, color="C3", ecolor="0.5", elinewidth=0.8)
+        bx.set_xscale("log")
+        bx.set_yscale("log")
+    else:
+        bx.text(0.5, 0.5, "no detections", ha="center", va="center", transform=bx.transAxes)
+    bx.set_xlabel("planet period [d]")
+    bx.set_ylabel("planet mass [M_J]")
+    bx.set_title("detections: posterior median ± standard deviation", fontsize=9)
+    if title:
+        fig.suptitle(title)
+    return save(fig, path)
+
+
+def plot_search_candidate(row, path):
+    """One detection of ``gaiacbp search``: its posterior samples of mass and period, and of
+    the mutual inclination Φ."""
+    fig, (ax, bx) = subplots(2, figsize=(9.0, 3.8))
+
+    def val(col):
+        return np.asarray(getattr(row[col], "value", row[col]), float)
+
+    ax.plot(val("period_samples"), val("mass_samples"), "k.", ms=1.5, alpha=0.4)
+    ax.set_xlabel("planet period [d]")
+    ax.set_ylabel("planet mass [M_J]")
+    ax.set_title(f"source {row['host_id']}: M = {float(val('mass')):.2f} ± "
+                 f"{float(val('mass_err')):.2f} M_J", fontsize=9)
+    bx.hist(val("phi_samples"), bins=36, range=(0.0, 180.0), color="C0")
+    bx.set_xlabel("mutual inclination Φ [deg] (either node candidate)")
+    bx.set_ylabel("samples")
+    return save(fig, path)
+
+
 __all__ = ["forecast_histograms", "plot_detection_limits", "plot_epoch_orbits", "plot_forecast",
            "plot_corner", "plot_count_predictive", "plot_photocentre_track",
-           "plot_posterior_predictive", "save", "subplots"]
+           "plot_posterior_predictive", "plot_search_candidate", "plot_search_summary", "save",
+           "subplots"]

@@ -254,7 +254,7 @@ def _valid(e: Epochs) -> np.ndarray:
             & np.isfinite(e.w) & np.isfinite(e.sigma) & (e.sigma > 0))
 
 
-def _fit(t, psi, f, w, s, mask, is_binary, span, config, plx=None) -> CascadeResult:
+def fit_rows(t, psi, f, w, s, mask, is_binary, span, config=None, plx=None) -> CascadeResult:
     """The cascade on rows padded to a multiple of :data:`CHUNK` (one compiled shape);
     ``plx``: None or the parallax prior (μ, σ) (n,) [mas]."""
     n = t.shape[0]
@@ -272,10 +272,11 @@ def _std(x):
     return float(np.std(x)) if x.size > 1 else float("nan")
 
 
-def _null_thresholds(key, res: CascadeResult, rows: EpochBatch, isb, *, n_null: int, fap: float,
-                     span: float, config, plx=None) -> list[DetectionThreshold]:
-    """Each source's threshold from ``n_null`` null copies of its transits (module docstring,
-    step 2)."""
+def null_statistics(key, res: CascadeResult, rows: EpochBatch, isb, *, n_null: int, span: float,
+                    config=None, plx=None) -> np.ndarray:
+    """The planet's Δχ² [n_src, n_null] of ``n_null`` null copies of each source's transits
+    (module docstring, step 2): the fitted model without the planet plus noise, refitted by the
+    cascade (``res``: the sources' fits; ``plx``: None or the parallax prior (μ, σ) (n,) [mas])."""
     t, psi, f, w, s, mask = rows
     n_src, width = t.shape
     eps = np.asarray(jax.random.normal(key, (n_src, n_null, width)))
@@ -288,16 +289,22 @@ def _null_thresholds(key, res: CascadeResult, rows: EpochBatch, isb, *, n_null: 
     def rep(a):
         return np.repeat(a, n_null, axis=0)
 
-    null = _fit(rep(t), rep(psi), rep(f), wn.reshape(-1, width), rep(s), rep(mask),
-                rep(isb), span, config, None if plx is None else (rep(plx[0]), rep(plx[1])))
-    null_d = null.delta_chi2_planet.reshape(n_src, n_null)
+    null = fit_rows(rep(t), rep(psi), rep(f), wn.reshape(-1, width), rep(s), rep(mask),
+                    rep(isb), span, config, None if plx is None else (rep(plx[0]), rep(plx[1])))
+    return np.asarray(null.delta_chi2_planet).reshape(n_src, n_null)
+
+
+def _null_thresholds(key, res: CascadeResult, rows: EpochBatch, isb, *, n_null: int, fap: float,
+                     span: float, config, plx=None) -> list[DetectionThreshold]:
+    """Each source's threshold from ``n_null`` null copies of its transits (module docstring,
+    step 2)."""
+    null_d = null_statistics(key, res, rows, isb, n_null=n_null, span=span, config=config,
+                             plx=plx)
     tail = min(0.5, max(0.1, 12.0 / n_null))
     thresholds = [false_alarm_threshold(null_d[j], fap, tail_fraction=tail)
-                  for j in range(n_src)]
-    thr = np.array([th.value for th in thresholds])
-    thr_err = np.array([th.error for th in thresholds])
-    return [DetectionThreshold(float(thr[j]), float(thr_err[j]), fap, int(n_null))
-            for j in range(n_src)]
+                  for j in range(null_d.shape[0])]
+    return [DetectionThreshold(float(th.value), float(th.error), fap, int(n_null))
+            for th in thresholds]
 
 
 def solve_sources(epochs: Sequence[Epochs], m1=np.nan, m2=np.nan, *, key,
@@ -369,7 +376,7 @@ def solve_sources(epochs: Sequence[Epochs], m1=np.nan, m2=np.nan, *, key,
     if parallax_prior is not None:
         plx = tuple(np.broadcast_to(np.asarray(a, float), (n_src,))[fit_idx]
                     for a in parallax_prior)
-    res = _fit(*rows, isb, span, config, plx)
+    res = fit_rows(*rows, isb, span, config, plx)
     k_null, k_post = jax.random.split(key)
     if threshold is None:
         thresholds = _null_thresholds(k_null, res, rows, isb, n_null=n_null, fap=fap, span=span,
@@ -508,7 +515,9 @@ __all__ = [
     "MIN_TRANSITS",
     "SURVEY_FAP",
     "check_null_memory",
+    "fit_rows",
     "fit_width",
+    "null_statistics",
     "AstrometricFit",
     "Chi2",
     "DetectionThreshold",

@@ -144,6 +144,22 @@ def probability(text):
     return v
 
 
+def cluster_options(p) -> None:
+    """Where a campaign runs (a local cluster or a running scheduler), and ``--json``."""
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="a running Dask scheduler (default: a local cluster)")
+    p.add_argument("--workers", type=positive_int,
+                   help="local cluster size (default: one worker per core)")
+    p.add_argument("--json", action="store_true",
+                   help="print the result as JSON (non-finite numbers as null)")
+
+
+def check_cluster(args, command: str) -> None:
+    if args.scheduler and args.workers:
+        raise UsageError(f"{command}: --workers sizes the local cluster; with --scheduler the "
+                         "cluster's own workers run the campaign")
+
+
 def positive_int(text):
     try:
         v = int(text)

@@ -8,7 +8,16 @@ file per batch and is resumed by running the same command again.
 import os
 from pathlib import Path
 
-from ._common import UsageError, check_writable, dump, enable_x64, positive_int, probability
+from ._common import (
+    UsageError,
+    check_cluster,
+    check_writable,
+    cluster_options,
+    dump,
+    enable_x64,
+    positive_int,
+    probability,
+)
 
 
 def _load_model(args):
@@ -36,7 +45,7 @@ def cmd_sbc(args) -> int:
     from gaiacbp.inference.sbc import replicate_results, run_sbc, summarize_sbc
     from gaiacbp.io import dumps_json
 
-    _check_cluster(args, "sbc")
+    check_cluster(args, "sbc")
     out = Path(args.out)
     check_writable(out, folder=True)
     model = _load_model(args)
@@ -66,7 +75,7 @@ def cmd_pdet_build(args) -> int:
     from gaiacbp.io import write_table
     from gaiacbp.yields.injection import build_pdet_table
 
-    _check_cluster(args, "pdet build")
+    check_cluster(args, "pdet build")
     if args.threshold is None and not args.nulls:
         raise UsageError("pdet build: give --threshold DCHI2 or --nulls N (null fits that "
                          "measure the threshold at --fap)")
@@ -114,22 +123,6 @@ def cmd_pdet_build(args) -> int:
     return 0
 
 
-def _cluster_options(p) -> None:
-    """Where a campaign runs (a local cluster or a running scheduler), and ``--json``."""
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="a running Dask scheduler (default: a local cluster)")
-    p.add_argument("--workers", type=positive_int,
-                   help="local cluster size (default: one worker per core)")
-    p.add_argument("--json", action="store_true",
-                   help="print the result as JSON (non-finite numbers as null)")
-
-
-def _check_cluster(args, command: str) -> None:
-    if args.scheduler and args.workers:
-        raise UsageError(f"{command}: --workers sizes the local cluster; with --scheduler the "
-                         "cluster's own workers run the campaign")
-
-
 def add_commands(sub) -> None:
     s = sub.add_parser("sbc", help="simulation-based calibration campaign (Dask)")
     s.add_argument("--model", help="inference model file (default: "
@@ -147,7 +140,7 @@ def add_commands(sub) -> None:
                    help="draws kept per chain (default 500)")
     s.add_argument("--seed", type=int, default=0, help="PRNG seed (default 0)")
     s.add_argument("--out", required=True, help="campaign folder (resumed if it exists)")
-    _cluster_options(s)
+    cluster_options(s)
     s.set_defaults(func=cmd_sbc)
 
     pdet = sub.add_parser("pdet", help="detection-probability tables from injection-recovery")
@@ -173,7 +166,7 @@ def add_commands(sub) -> None:
     b.add_argument("--plot", metavar="PNG", help="also draw P_det against S/N and P_p/T")
     b.add_argument("--campaign", help="campaign folder, resumed if it exists (default: OUT "
                    "with the suffix .campaign)")
-    _cluster_options(b)
+    cluster_options(b)
     b.set_defaults(func=cmd_pdet_build)
 
 

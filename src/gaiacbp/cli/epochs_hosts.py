@@ -4,6 +4,8 @@ all checked before any data are read."""
 
 import numpy as np
 
+from gaiacbp.survey.hosts import STELLAR_MASS_MSUN, check_stellar_mass
+
 
 def source_ids(table, where: str, required: bool) -> np.ndarray | None:
     """The ``source_id`` column as int64 (:func:`gaiacbp.io.int_column`), each id once."""
@@ -39,7 +41,7 @@ def host_options(args) -> dict:
         table, cols = read_columns(args.hosts, spec)
         ids = source_ids(table, str(args.hosts), required=True)
         for name in ("m1", "m2"):
-            _check_stellar_mass(cols[name], f"{args.hosts}: column {name!r}", rows=True)
+            check_stellar_mass(cols[name], f"{args.hosts}: column {name!r}", rows=True)
         out["masses"] = {int(s): (cols["m1"][k], cols["m2"][k]) for k, s in enumerate(ids)}
         if ("parallax_prior_mas" in cols) != ("parallax_prior_err_mas" in cols):
             raise InputError(f"{args.hosts}: give the columns 'parallax_prior_mas' and "
@@ -60,28 +62,10 @@ def host_options(args) -> dict:
         raise InputError(f"--m1 {args.m1:g}: expected a mass > 0 [Msun]")
     if not (np.isfinite(args.m2) and args.m2 >= 0):
         raise InputError(f"--m2 {args.m2:g}: expected a mass >= 0 [Msun] (0: a single star)")
-    _check_stellar_mass([args.m1], "--m1")
-    _check_stellar_mass([args.m2], "--m2")
+    check_stellar_mass([args.m1], "--m1")
+    check_stellar_mass([args.m2], "--m2")
     out["masses"] = (args.m1, args.m2)
     return out
-
-
-# Host masses outside this range [Msun] cannot be a star's (from brown dwarfs to the most
-# massive stars known): a hosts table in the wrong unit (kg, Jupiter masses) is refused
-STELLAR_MASS_MSUN = (0.01, 300.0)
-
-
-def _check_stellar_mass(values, where: str, *, rows: bool = False) -> None:
-    from gaiacbp.io import InputError
-
-    m = np.asarray(values, float)
-    lo, hi = STELLAR_MASS_MSUN
-    bad = (m != 0) & ~((m >= lo) & (m <= hi))
-    if bad.any():
-        r = int(np.flatnonzero(bad)[0])
-        label = f"{where}, row {r + 1}" if rows else where
-        raise InputError(f"{label}: {m[r]:g} Msun is not a star's mass ({lo:g} to {hi:g}); "
-                         f"is the unit right?")
 
 
 def per_source(option, source_ids) -> tuple[np.ndarray, np.ndarray]:

@@ -3,10 +3,11 @@
 Commands: ``system``, ``binary``, ``limits`` (per-system calculators), ``forecast`` (the
 paper's yield forecast), ``mock``, ``fit`` and ``prior-predictive`` (population inference),
 ``sbc`` (calibration campaigns on Dask), ``epochs simulate`` and ``epochs fit`` (epoch
-astrometry). Every command takes ``--json`` (strict JSON: non-finite numbers as null). Bad
-input gives a one-line ``gaiacbp: error: ...`` on stderr and exit status 2, with nothing
-written: outputs that cannot be written and work that would not fit in memory are refused
-before anything is computed.
+astrometry), ``search`` (DR4 epoch files → the survey and detections that ``fit`` takes).
+Every command takes ``--json`` (strict JSON: non-finite numbers as null). Bad input gives a
+one-line ``gaiacbp: error: ...`` on stderr and exit status 2, with nothing written: outputs
+that cannot be written and work that would not fit in memory are refused before anything is
+computed.
 
 The command line (not the library) runs JAX in float64 with its persistent compilation cache
 in ``$XDG_CACHE_HOME/gaiacbp/jax``; ``GAIACBP_JAX_CACHE=0`` switches the cache off,
@@ -16,7 +17,7 @@ in ``$XDG_CACHE_HOME/gaiacbp/jax``; ``GAIACBP_JAX_CACHE=0`` switches the cache o
 import argparse
 import sys
 
-from . import campaigns, epochs, forward, inference
+from . import campaigns, epochs, forward, inference, search
 from ._common import EXIT_USAGE, Parser, UsageError, enable_x64
 
 __all__ = ["EXIT_USAGE", "build_parser", "main"]
@@ -29,6 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     inference.add_commands(sub)
     campaigns.add_commands(sub)
     epochs.add_commands(sub)
+    search.add_commands(sub)
     return p
 
 

@@ -44,8 +44,8 @@ from gaiacbp.yields.selection import (
     pad_rows,
     padded_size,
     smooth_detection_curve,
-    survey_levels_padded,
 )
+from gaiacbp.yields.source_selection import survey_levels
 
 from .periods import PERIOD_WINDOW_SIGMA, PeriodTerms
 
@@ -156,6 +156,7 @@ def survey_arrays(cols: dict) -> Survey:
         n_meas=jnp.asarray(cols["n_meas"], dtype=float),
         mu=jnp.asarray(cols["m2"] / (cols["m1"] + cols["m2"])),
         e_bin=jnp.asarray(cols["e_bin"]) if "e_bin" in cols else None,
+        selection=cols.get("selection"),
     )
 
 
@@ -227,11 +228,13 @@ def prepare_data(survey: Survey, host_index: np.ndarray, det_cols: dict, model: 
     if p.has_period_law:
         return _prepare_period_data(survey, host_index, det_cols, model, where=where,
                                     pad_to=pad_to)
-    detection = detection_model(model)
-    levels = survey_levels_padded(survey, period_ratio=p.period_ratio, detection=detection)
+    levels = survey_levels(survey, model)
     acc_np = np.any(levels.weight > 0, axis=0)
     if not acc_np.any():
-        p_max = float(detection.x_max) * g.duration_day / p.period_ratio
+        if survey.selection is not None:
+            raise InputError(f"survey has no accessible binary: no source's own selection "
+                             f"reaches a planet at k = {p.period_ratio:g} x P_bin")
+        p_max = float(detection_model(model).x_max) * g.duration_day / p.period_ratio
         raise InputError(
             f"survey has no accessible binary: none has P_bin <= {p_max:.1f} d (planet period "
             f"{p.period_ratio:g} x P_bin detectable in the {g.duration_yr:g}-yr mission)")

@@ -61,7 +61,6 @@ from gaiacbp.population.inclination import (
 )
 from gaiacbp.population.massfunction import at_hyperparameters, cdf, quantile, survival
 from gaiacbp.yields.forecast import survey_sigma_m
-from gaiacbp.yields.pdet import detection_model
 from gaiacbp.yields.periods import (
     PeriodGeometry,
     compress_period_survey,
@@ -81,8 +80,8 @@ from gaiacbp.yields.selection import (
     pad_levels,
     pad_rows,
     padded_size,
-    survey_levels_padded,
 )
+from gaiacbp.yields.source_selection import survey_levels
 
 from .catalogue import MOCK_UNITS, survey_table
 
@@ -214,13 +213,6 @@ def _detected_planets(key, n_det, rate, mf, sigma_phi_deg, f_iso, levels, inc_b,
     iso = jax.random.uniform(k_i, (n_pad,)) < f_iso
     n_p = jnp.where(iso[:, None], sample_isotropic(k_s, (n_pad,)), n_f)
     return host, mass, n_p, z_b, t
-
-
-def survey_levels(survey: Survey, model: ModelConfig) -> Levels:
-    """M_lim,b and ΔP_b of every survey binary at the S/N levels of the model's detection
-    model (padded, jitted path; the step criterion: one level, weight 1[P_p ≤ T])."""
-    return survey_levels_padded(survey, period_ratio=model.planets.period_ratio,
-                                detection=detection_model(model))
 
 
 def draw_detected(key, survey: Survey, arrays: dict, params: dict, model: ModelConfig,

@@ -138,6 +138,9 @@ class Survey(NamedTuple):
     # for the period-ratio population's stability limit (None where not needed)
     mu: jax.Array | None = None  # M2/(M1+M2)
     e_bin: jax.Array | None = None  # binary eccentricity
+    # each source's own P_det from its epochs (gaiacbp search; None: the model's detection
+    # model on the analytic S/N): a :class:`gaiacbp.yields.source_selection.SourceSelection`
+    selection: object | None = None
 
 
 def survey_mass_limits(survey: Survey, *, period_ratio, snr_threshold, duration_day):

@@ -1,0 +1,60 @@
+"""The search's detection rule and each source's classification.
+
+**The rule** (that of the P_det table and the epoch-level mocks,
+:func:`gaiacbp.astrometry.injection.recovered`): the planet's Δχ² — the second orbit's, χ²₁ −
+χ²₂ — above the survey's threshold, and the two-orbit model's inner orbit at the binary's
+period within the period tolerance (25 %) where the hosts table gives that period; where it
+does not, the first orbit must itself be significant (χ²₅ − χ²₁ above the threshold), so that
+the inner orbit is a binary's and not noise. A binary whose known period is shorter than the
+fitter's shortest trial period (2 d) is not searched: its own orbit cannot be fitted, and its
+residuals would pose as a second orbit.
+
+**Classes** (one per searched source, in this order):
+
+* ``circumbinary_candidate`` — passes the rule, the outer orbit's period within the source's
+  data span;
+* ``long_period`` — passes the rule, the outer period longer than the span (a partial orbit:
+  its period and mass are less certain);
+* ``acceleration`` — fails the rule, the first orbit significant and longer than the span (what
+  DR3 would report as an acceleration solution);
+* ``binary`` — fails the rule, the first orbit significant, within the span;
+* ``no_orbit`` — fails the rule, the first orbit not significant.
+"""
+
+import numpy as np
+
+from gaiacbp.astrometry.fitting import FitConfig
+from gaiacbp.astrometry.injection import PERIOD_TOLERANCE
+
+CLASSES = ("no_orbit", "binary", "circumbinary_candidate", "acceleration", "long_period")
+
+
+def passes_rule(delta_planet, delta_orbit, p_inner_day, p_bin_day, threshold: float, *,
+                period_tolerance: float = PERIOD_TOLERANCE,
+                p_bin_min: float = FitConfig().p_min_day) -> np.ndarray:
+    """Whether each source passes the detection rule (module docstring); ``p_bin_day`` NaN:
+    the binary's period is not known."""
+    d2 = np.nan_to_num(np.asarray(delta_planet, float), nan=-np.inf)
+    p_bin = np.asarray(p_bin_day, float)
+    known = np.isfinite(p_bin)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = np.abs(np.log(np.asarray(p_inner_day, float) / np.where(known, p_bin, 1.0)))
+    inner = np.where(known, np.nan_to_num(r, nan=np.inf) <= np.log(period_tolerance),
+                     np.nan_to_num(np.asarray(delta_orbit, float), nan=-np.inf) > threshold)
+    return (d2 > threshold) & inner & ~(p_bin < p_bin_min)
+
+
+def classify(passes, delta_orbit, p_first_day, p_planet_day, threshold: float, *,
+             span) -> list[str]:
+    """The class of each source (module docstring); ``span`` [d]: each source's data span."""
+    passes = np.asarray(passes, bool)
+    orbit = np.nan_to_num(np.asarray(delta_orbit, float), nan=-np.inf) > threshold
+    span = np.broadcast_to(np.asarray(span, float), passes.shape)
+    long_planet = np.asarray(p_planet_day, float) > span
+    long_first = np.asarray(p_first_day, float) > span
+    out = np.where(passes, np.where(long_planet, "long_period", "circumbinary_candidate"),
+                   np.where(orbit, np.where(long_first, "acceleration", "binary"), "no_orbit"))
+    return out.tolist()
+
+
+__all__ = ["CLASSES", "classify", "passes_rule"]
