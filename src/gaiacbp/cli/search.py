@@ -16,6 +16,7 @@ from ._common import (
 
 
 def cmd_search(args) -> int:
+    from gaiacbp.config import load_model, models_dir
     from gaiacbp.io import InputError
     from gaiacbp.survey import SearchSettings, run_search
 
@@ -27,6 +28,8 @@ def cmd_search(args) -> int:
                               n_samples=args.samples, seed=args.seed, skip_bad=args.skip_bad,
                               **fap)
     settings.check()
+    model = load_model(args.model or (models_dir() / "inference" / "default.toml"))
+    settings = settings.for_model(model)
     if not args.inputs:
         raise InputError("search: give the epoch files (files, folders or globs) to search")
     report = run_search(args.inputs, args.hosts, out, settings, scheduler=args.scheduler,
@@ -84,6 +87,9 @@ def add_commands(sub) -> None:
                    "p_bin_day, e_bin")
     s.add_argument("--out", required=True, help="output folder (new or empty; an interrupted "
                    "search in it is resumed)")
+    s.add_argument("--model", help="the population model the detections are for (default "
+                   "models/inference/default.toml): a fixed k gives posteriors conditional on "
+                   "P_p = k P_bin, a period-ratio law marginal ones; its mass support")
     s.add_argument("--fap", type=probability, default=None,
                    help="false-alarm probability per source of the pooled threshold "
                    "(default 2.5e-6: < 0.1 false detections in the fiducial 200-pc survey)")

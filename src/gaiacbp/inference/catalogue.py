@@ -164,8 +164,10 @@ def _source_selection(table, where: str):
         r = int(np.argwhere(bad)[0][0])
         raise InputError(f"{where}: row {r + 1}, column 'alpha_lim': expected signatures > 0 "
                          f"[mas] (inf: never reached)")
-    if np.any(np.diff(a, axis=2) < 0):
-        r = int(np.argwhere(np.diff(a, axis=2) < 0)[0][0])
+    with np.errstate(invalid="ignore"):  # inf − inf between unreached levels
+        down = np.diff(a, axis=2) < 0
+    if down.any():
+        r = int(np.argwhere(down)[0][0])
         raise InputError(f"{where}: row {r + 1}, column 'alpha_lim': not ascending in level")
     return SourceSelection(log_x, a, float(duration))
 

@@ -75,15 +75,12 @@ from gaiacbp.population.inclination import (
     sample_isotropic,
 )
 from gaiacbp.population.massfunction import at_hyperparameters, quantile
+from gaiacbp.survey.detections import LAPLACE_OVERSAMPLING
 from gaiacbp.yields.pdet import detection_model
 from gaiacbp.yields.selection import detection_levels
 
 from .catalogue import detection_table, survey_table
 from .mock import draw_survey, truth_model
-
-# Laplace draws per catalogue sample: the catalogue's equal-weight samples are resampled from
-# draws weighted by the interim prior, so that most of them are distinct
-LAPLACE_OVERSAMPLING = 4
 
 
 def _planets(key, arrays: dict, params: dict, model: ModelConfig) -> dict:
@@ -232,7 +229,8 @@ def draw_epoch_mock(model: ModelConfig, key, *, threshold: float, null_fraction:
                                   reachable, ids, rejected, threshold=threshold,
                                   null_fraction=null_fraction)}
     if keep_epochs:
-        out.update(epoch_outputs(jax.random.fold_in(k_sim, 1), obs, rows, arrays, ra, dec))
+        out.update(epoch_outputs(jax.random.fold_in(k_sim, 1), obs, rows, arrays, ra, dec,
+                                 mass_frac_err=model.mock.binary_mass_frac_err))
     return out
 
 
@@ -260,7 +258,8 @@ def _truth_record(model, params, pl, rows, det_rows, found, nulls, reachable, id
     }
 
 
-def epoch_outputs(key, obs: Observation, rows, arrays: dict, ra, dec) -> dict:
+def epoch_outputs(key, obs: Observation, rows, arrays: dict, ra, dec, *,
+                  mass_frac_err: float = 0.0) -> dict:
     """The fitted sources' epochs as files would hold them (source_id = the survey row: id
     B000123 → 123): ``transits`` {source_id: :class:`~gaiacbp.astrometry.epochs.Epochs`}, as
     simulated; ``epochs``, those as one DR4 archive-format table (``key`` draws its CCDs,
@@ -277,16 +276,18 @@ def epoch_outputs(key, obs: Observation, rows, arrays: dict, ra, dec) -> dict:
     gmag = {s: float(arrays["gmag"][s]) for s in src}
     return {"transits": transits,
             "epochs": archive_table(transits, positions, key=key, g_mag=gmag),
-            "hosts": hosts_table(arrays, rows)}
+            "hosts": hosts_table(arrays, rows, mass_frac_err=mass_frac_err)}
 
 
-def hosts_table(arrays: dict, rows) -> Table:
+def hosts_table(arrays: dict, rows, *, mass_frac_err: float = 0.0) -> Table:
     """The host table a user of the mock's epoch files would have, one row per source
     (``source_id`` = the survey row): ``m1``, ``m2`` [M☉], ``distance_pc`` [pc], ``gmag``
     [mag], and the binary orbit ``p_bin_day`` [d], ``e_bin`` where it is known — for every
     binary (m2 > 0), masked otherwise: the mock's survey is a list of known binaries, and its
     detection rule (:func:`gaiacbp.astrometry.injection.recovered`) takes the inner orbit at
-    the binary's known period. The columns ``gaiacbp epochs fit --hosts`` reads."""
+    the binary's known period; ``m_bin_err`` [M☉], the error of the total mass the mock's
+    posteriors carry (``mass_frac_err`` × (m1 + m2)). The columns ``gaiacbp epochs fit
+    --hosts`` and ``gaiacbp search --hosts`` read."""
     import astropy.units as u
     from astropy.table import Column, MaskedColumn
 
@@ -302,6 +303,7 @@ def hosts_table(arrays: dict, rows) -> Table:
     t["gmag"] = Column(a["gmag"], unit=u.mag)
     t["p_bin_day"] = MaskedColumn(a["p_bin"], mask=unknown, unit=u.day)
     t["e_bin"] = MaskedColumn(a["e_bin"], mask=unknown)
+    t["m_bin_err"] = Column(mass_frac_err * (a["m1"] + a["m2"]), unit=u.M_sun)
     return t
 
 

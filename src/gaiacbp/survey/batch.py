@@ -30,11 +30,9 @@ from gaiacbp.astrometry.posterior import laplace_posterior
 from gaiacbp.campaign import batch_key
 
 from .classify import classify, passes_rule
-from .detections import detection_table
+from .detections import LAPLACE_OVERSAMPLING, detection_table
 from .selection import source_selection
 from .shards import load_shard
-
-LAPLACE_OVERSAMPLING = 4  # Laplace draws per catalogue sample (resampled by their weights)
 
 
 def _fit_shard(shards, index: int, span: float):
@@ -77,7 +75,8 @@ def _orbit_table(res, ids, rows: EpochBatch, span: float) -> dict:
 
 
 def search_batch(index: int, seed: int, *, shards: str, parts: str, threshold: float,
-                 span: float, n_samples: int, period_tolerance: float = PERIOD_TOLERANCE) -> dict:
+                 span: float, n_samples: int, period_ratio: float | None = None,
+                 period_tolerance: float = PERIOD_TOLERANCE) -> dict:
     """Search the sources of shard ``index`` at the Δχ² ``threshold`` (module docstring)."""
     ids, rows, host, isb, res = _fit_shard(shards, index, span)
     out = _orbit_table(res, ids, rows, span)
@@ -101,7 +100,7 @@ def search_batch(index: int, seed: int, *, shards: str, parts: str, threshold: f
     out["n_detections"] = int(det.size)
     if det.size:
         _write_detections(parts / f"det_{index:06d}.ecsv", rows, res, det, ids, host,
-                          batch_key(seed, index), span, n_samples)
+                          batch_key(seed, index), span, n_samples, period_ratio)
     return out
 
 
@@ -111,15 +110,21 @@ def _data_spans(rows: EpochBatch) -> np.ndarray:
 
 
 def _write_detections(path: Path, rows: EpochBatch, res, det, ids, host, key, span: float,
-                      n_samples: int) -> None:
-    """Laplace posterior samples of the detected sources ``det`` as a detection table."""
+                      n_samples: int, period_ratio: float | None) -> None:
+    """Laplace posterior samples of the detected sources ``det`` as a detection table: with a
+    ``period_ratio`` k, conditional on the planet's period at k × the fitted binary period (what
+    the fixed-k population model's per-detection term needs, as in the epoch-level mocks);
+    without, marginal over the period (the period-ratio population)."""
     from gaiacbp.io import write_table
 
     k_post, k_tab = jax.random.split(key)
     data = EpochBatch(*(np.asarray(x)[det] for x in rows))
     m_bin = (np.asarray(host["m1"]) + np.asarray(host["m2"]))[det]
+    fixed = (None if period_ratio is None
+             else period_ratio * np.asarray(res.two.period_day)[det, 0])
     post = laplace_posterior(data, take_systems(res, det), is_binary=True, m_bin=m_bin,
-                             key=k_post, span_day=span, chunk_size=None,
+                             m_bin_err=np.asarray(host["m_bin_err"])[det], key=k_post,
+                             span_day=span, chunk_size=None, planet_period_day=fixed,
                              n_samples=LAPLACE_OVERSAMPLING * n_samples)
     table = detection_table(post, np.asarray([str(int(s)) for s in np.asarray(ids)[det]]),
                             key=k_tab, n_samples=n_samples)
@@ -128,4 +133,4 @@ def _write_detections(path: Path, rows: EpochBatch, res, det, ids, host, key, sp
     os.replace(tmp, path)
 
 
-__all__ = ["LAPLACE_OVERSAMPLING", "null_batch", "search_batch"]
+__all__ = ["null_batch", "search_batch"]

@@ -23,6 +23,10 @@ from gaiacbp.population.inclination import orbit_normal
 if TYPE_CHECKING:
     from gaiacbp.astrometry.posterior import PosteriorSamples
 
+# Laplace draws per catalogue sample: the catalogue's equal-weight samples are resampled from
+# draws weighted by the interim prior, so that most of them are distinct
+LAPLACE_OVERSAMPLING = 4
+
 
 def _normal_sigma_deg(inc, node):
     """Fisher σ [deg] of orbit normals (…, S) about their mean: √(⟨θ²⟩/2), θ the offsets."""
@@ -137,4 +141,4 @@ def detection_table(post: "PosteriorSamples", host_id, *, key, n_samples: int = 
     return t
 
 
-__all__ = ["detection_table"]
+__all__ = ["LAPLACE_OVERSAMPLING", "detection_table"]

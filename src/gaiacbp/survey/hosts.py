@@ -3,9 +3,11 @@
 One row per binary: ``source_id`` (Gaia DR4, int64), ``m1``, ``m2`` [M☉] (m2 > 0: the survey is
 of binaries), ``distance_pc`` [pc] or ``parallax_mas`` [mas] (distance = 1000/ϖ), ``gmag`` [mag]
 and, where the binary's orbit is known (spectroscopy, Gaia NSS), ``p_bin_day`` [d] and ``e_bin``
-(masked or absent: unknown; the search then takes the fitted orbit's). Refused, in one line
-naming the row and column: a missing column, duplicated ids, masses that are not a star's (in
-the wrong unit), non-finite or non-positive distances, eccentricities outside [0, 1).
+(masked or absent: unknown; the search then takes the fitted orbit's), and ``m_bin_err``
+[M☉], the error of the total mass (absent: 0), which the detections' mass samples carry.
+Refused, in one line naming the row and column: a missing column, duplicated ids, masses that
+are not a star's (in the wrong unit), non-finite or non-positive distances, eccentricities
+outside [0, 1).
 """
 
 from pathlib import Path
@@ -42,6 +44,7 @@ class Hosts(NamedTuple):
     gmag: np.ndarray  # [mag]
     p_bin_day: np.ndarray  # [d], NaN: unknown
     e_bin: np.ndarray  # NaN: unknown
+    m_bin_err: np.ndarray  # [M☉], 0: none given
 
     def index(self) -> dict[int, int]:
         """{source_id: row}."""
@@ -98,9 +101,11 @@ def read_hosts(path: str | Path) -> Hosts:
     n = len(ids)
     p_bin = _optional(table, "p_bin_day", "day", where)
     e_bin = _optional(table, "e_bin", None, where)
+    m_err = _optional(table, "m_bin_err", "solMass", where)
     nan = np.full(n, np.nan)
     return Hosts(np.asarray(ids, np.int64), cols["m1"], cols["m2"], dist, cols["gmag"],
-                 nan if p_bin is None else p_bin, nan if e_bin is None else e_bin)
+                 nan if p_bin is None else p_bin, nan if e_bin is None else e_bin,
+                 np.zeros(n) if m_err is None else np.nan_to_num(m_err, nan=0.0))
 
 
 __all__ = ["STELLAR_MASS_MSUN", "Hosts", "check_stellar_mass", "read_hosts"]

@@ -9,7 +9,9 @@
   which the likelihood uses in place of the model's detection model
   (:mod:`gaiacbp.yields.source_selection`);
 * ``detections.ecsv`` — the sources that pass the detection rule, with posterior samples
-  (:func:`.detections.detection_table`);
+  (:func:`.detections.detection_table`; conditional on P_p = k P_bin for a fixed-k model), those
+  without a mass sample in the model's support listed in the report instead
+  (:func:`within_support`);
 * ``candidates.ecsv`` — every searched source: its Δχ², the threshold and its error, UWE and
   F2 of the five-parameter model, its classification (:mod:`.classify`) and the fitted orbits;
 * ``report.json`` — counts, the sources not searched and why, the threshold with its classes.
@@ -84,25 +86,54 @@ def survey_table(results, hosts, parts: Path, span: float) -> QTable:
     t.meta["selection"] = {
         "log_x": np.log(period_nodes(span) / span).tolist(), "duration_day": span,
         "levels": N_LEVELS, "orientations": N_ORIENTATIONS, "dof": PLANET_DOF,
-        "alpha_lim": "signature [mas] at which the source's P_det reaches (b+1)/levels, at "
+        "alpha_lim": "signature [mas] at which the source's P_det reaches (b+0.5)/levels, at "
                      "planet periods duration_day * exp(log_x); inf: never"}
     return t
 
 
 def detections_table(parts: Path) -> QTable:
-    """``detections.ecsv``: the batches' detections, in batch order."""
+    """The batches' detections, in batch order."""
     tables = [read_table(f) for f in sorted(parts.glob("det_*.ecsv"))]
     return QTable(vstack(tables)) if tables else QTable()
 
 
-def write_outputs(out: Path, results, index: dict, hosts, threshold: dict, span: float, *,
-                  wall_s: dict) -> dict:
+def within_support(det: QTable, survey: QTable, settings) -> np.ndarray:
+    """Detections with a mass sample inside the population's support, [max(M_min, the host's
+    lowest limit), M_cap] (the likelihood's condition; the host's limit from its own selection
+    at P_p = k P_bin with a fixed k, else M_min alone)."""
+    if not len(det):
+        return np.zeros(0, bool)
+    ms = np.asarray(getattr(det["mass_samples"], "value", det["mass_samples"]), float)
+    lo = np.full(len(det), settings.mass_min_mj)
+    if settings.period_ratio is not None:
+        from gaiacbp.yields.source_selection import SourceSelection, source_levels
+
+        row = {str(i): j for j, i in enumerate(survey["id"])}
+        r = np.array([row[str(h)] for h in det["host_id"]], int)
+        sel = SourceSelection(np.asarray(survey.meta["selection"]["log_x"]),
+                              survey["alpha_lim"].to_value(u.mas)[r],
+                              survey.meta["selection"]["duration_day"])
+        m_bin = (survey["m1"] + survey["m2"]).to_value(u.M_sun)[r]
+        lv = source_levels(m_bin, settings.period_ratio * survey["p_bin"].to_value(u.day)[r],
+                           survey["distance"].to_value(u.pc)[r], sel)
+        lo = np.maximum(lo, np.asarray(lv.m_lim)[0])
+    return np.any((ms >= lo[:, None]) & (ms <= settings.mass_cap_mj), axis=1)
+
+
+def write_outputs(out: Path, results, index: dict, hosts, threshold: dict, span: float,
+                  settings, *, wall_s: dict) -> dict:
     """Write the four outputs into ``out`` and return the report."""
     parts = out / "parts"
     cand = candidates_table(results, threshold)
     survey = survey_table(results, hosts, parts, span)
     survey.meta["threshold"] = {k: threshold[k] for k in ("value", "error", "fap", "n_null")}
+    survey.meta["detections_period_ratio"] = settings.period_ratio
     det = detections_table(parts)
+    inside = within_support(det, survey, settings)
+    outside = [str(h) for h in np.asarray(det["host_id"])[~inside]] if len(det) else []
+    det = det[inside] if len(det) else det
+    cand["in_detections"] = np.isin(cand["source_id"].astype(str),
+                                    np.asarray(det["host_id"]).astype(str) if len(det) else [])
     write_table(cand, out / "candidates.ecsv")
     write_table(survey, out / "survey.ecsv")
     if len(det):
@@ -111,6 +142,9 @@ def write_outputs(out: Path, results, index: dict, hosts, threshold: dict, span:
     report = {
         "n_read": index["n_read"], "n_searched": len(cand), "classes": counts,
         "n_detections": len(det), "threshold": threshold, "span_day": span,
+        "outside_mass_support": outside,
+        "mass_support_mj": [settings.mass_min_mj, settings.mass_cap_mj],
+        "detections_period_ratio": settings.period_ratio,
         "not_in_hosts": index["not_in_hosts"],
         "hosts_without_epochs": index["hosts_without_epochs"],
         "too_few_transits": index["too_few_transits"],
@@ -123,4 +157,5 @@ def write_outputs(out: Path, results, index: dict, hosts, threshold: dict, span:
     return report
 
 
-__all__ = ["candidates_table", "detections_table", "survey_table", "write_outputs"]
+__all__ = ["candidates_table", "detections_table", "survey_table", "within_support",
+           "write_outputs"]

@@ -18,7 +18,7 @@ other inputs is refused, naming what differs, and a folder holding anything else
 """
 
 import json
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 from gaiacbp.astrometry.detection import SURVEY_FAP, snapped_span
@@ -39,7 +39,11 @@ class SearchSettings:
     """What a search is run with: ``fap`` (false-alarm probability per source of the pooled
     threshold), ``threshold`` (a fixed Δχ² instead: no null fits), ``n_nulls`` (pooled null
     fits), ``n_samples`` (posterior samples per detection), ``seed``, ``skip_bad`` (a bad
-    source of a bulk file is reported and skipped instead of refusing the file)."""
+    source of a bulk file is reported and skipped instead of refusing the file), and of the
+    population model the detections are for (:meth:`for_model`): ``period_ratio`` (a fixed k:
+    the detections' posteriors conditional on P_p = k P_bin; None: marginal over the period)
+    and its mass support [``mass_min_mj``, ``mass_cap_mj``] (a detection with no mass sample
+    inside it is listed, not written to the detections)."""
 
     fap: float = SURVEY_FAP
     threshold: float | None = None
@@ -47,6 +51,16 @@ class SearchSettings:
     n_samples: int = 1000
     seed: int = 0
     skip_bad: bool = False
+    period_ratio: float | None = None
+    mass_min_mj: float = 0.0
+    mass_cap_mj: float = float("inf")
+
+    def for_model(self, model) -> "SearchSettings":
+        """These settings with the population model's k (None with a period-ratio law) and
+        mass support."""
+        p = model.planets
+        return replace(self, period_ratio=None if p.has_period_law else float(p.period_ratio),
+                       mass_min_mj=float(p.mass_min_mj), mass_cap_mj=float(p.mass_cap_mj))
 
     def check(self) -> None:
         """Refuse settings that cannot be right, in one line."""
@@ -119,9 +133,10 @@ def run_search(inputs, hosts_path, out, settings: SearchSettings = SearchSetting
                        seed=settings.seed + 1,
                        params={"shards": str(out / "shards"), "parts": str(out / "parts"),
                                "threshold": threshold["value"], "span": span,
-                               "n_samples": settings.n_samples},
+                               "n_samples": settings.n_samples,
+                               "period_ratio": settings.period_ratio},
                        name="search", **common)
-    return write_outputs(out, res.results, index, hosts, threshold, span,
+    return write_outputs(out, res.results, index, hosts, threshold, span, settings,
                          wall_s={"search": res.wall_s})
 
 

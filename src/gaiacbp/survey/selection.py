@@ -21,10 +21,11 @@ nulls carries), so
 the mean over :data:`N_ORIENTATIONS` orientations — one fixed, stratified set for every
 source (cos i on a midpoint grid, ω, Ω and the phase from a fixed generator), so a source's
 selection is a function of its epochs alone. The curve in α is stored as the signatures at
-which it reaches the levels (b + 1)/B at :data:`N_NODES` planet periods log-spaced from the
-fitter's shortest trial period to ``p_max_span`` × the span (:mod:`gaiacbp.yields.
-source_selection` reads them). Whether this matches what the search recovers is checked by
-injecting planets into the same sources' epochs (:mod:`gaiacbp.survey.injection`).
+which it reaches the levels (b + ½)/B (the middles of B equal steps in probability) at
+:data:`N_NODES` planet periods log-spaced from the fitter's shortest trial period to
+``p_max_span`` × the span (:mod:`gaiacbp.yields.source_selection` reads them). Whether this
+matches what the search recovers is checked by injecting planets into the same sources' epochs
+(:mod:`gaiacbp.survey.injection`).
 """
 
 import math
@@ -42,7 +43,7 @@ from gaiacbp.astrometry.model import design_matrix, orbit_columns, thiele_innes
 PLANET_DOF: int = 7  # ν: the planet orbit's A, B, F, G and P, e, T_peri
 N_ORIENTATIONS: int = 64  # orientations θ per source and period
 N_NODES: int = 16  # planet periods of the stored curve
-N_LEVELS: int = 16  # B: levels (b + 1)/B of the stored curve
+N_LEVELS: int = 16  # B: levels (b + ½)/B of the stored curve
 ORIENTATION_SEED: int = 20150  # the fixed generator of the orientation set
 _N_GRID: int = 257  # ln α grid per source and period for the inversion
 _U_RANGE = (-3.0, 5.0)  # the grid around ln √(x / median λ₁), in ln α
@@ -107,13 +108,13 @@ def _limits(lam1, threshold, grid, sf, n_levels):
     med = jnp.median(jnp.maximum(lam1, 1e-300))
     ln_a = 0.5 * jnp.log(threshold / med) + jnp.linspace(*_U_RANGE, _N_GRID)
     p = jax.lax.cummax(_curve(lam1, ln_a, grid, sf))  # monotone (interpolation noise only)
-    levels = (jnp.arange(n_levels) + 1.0) / n_levels
+    levels = (jnp.arange(n_levels) + 0.5) / n_levels
     return jnp.where(levels <= p[-1], jnp.exp(jnp.interp(levels, p, ln_a)), jnp.inf)
 
 
 def alpha_limits(lam1, threshold: float, n_levels: int = N_LEVELS,
                  dof: int = PLANET_DOF) -> np.ndarray:
-    """The signatures [mas] at which P_det reaches (b + 1)/B, [..., B] (+∞: never), from unit
+    """The signatures [mas] at which P_det reaches (b + ½)/B, [..., B] (+∞: never), from unit
     non-centralities ``lam1`` [..., K] [1/mas²]."""
     grid, sf = (jnp.asarray(a) for a in survival_table(threshold, dof))
     lam1 = jnp.asarray(lam1)

@@ -24,7 +24,7 @@ from .hosts import Hosts
 
 SHARD_SIZE: int = 256  # sources per shard (one batch of the campaign)
 INDEX = "shards.json"
-HOST_FIELDS = ("m1", "m2", "distance_pc", "gmag", "p_bin_day", "e_bin")
+HOST_FIELDS = ("m1", "m2", "distance_pc", "gmag", "p_bin_day", "e_bin", "m_bin_err")
 
 
 def input_fingerprint(inputs) -> list[dict]:

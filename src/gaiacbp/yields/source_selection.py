@@ -6,8 +6,9 @@ parameters and the binary's orbit) would see a planet: the detection probability
 of the planet's astrometric signature α (the semi-major axis of the photocentre's reflex orbit
 [mas]) at a few planet periods, averaged over the planet's orientation and phase
 (:mod:`gaiacbp.survey.selection`). It is stored as ``alpha_lim`` [n, C, B]: at node c of
-x = P_p/T, the signature at which P_det reaches the level (b + 1)/B (+∞ where the source never
-reaches it: P_det's plateau is lower, e.g. periods much longer than its data span).
+x = P_p/T, the signature at which P_det reaches the level (b + ½)/B, the middle of the b-th of
+B equal steps in probability (+∞ where the source never reaches it: P_det's plateau is lower,
+e.g. periods much longer than its data span).
 
 The likelihood, the mocks and the predictive checks read it as :class:`~.selection.Levels`: at a
 planet of period P_p, ln α_lim,b is interpolated linearly in ln x between the nodes (held below
