@@ -157,12 +157,22 @@ def recovered(stats: dict, threshold: float, *, period_tolerance: float = PERIOD
     """Whether each system passes the detection rule (module docstring), from the statistics
     of :func:`injection_batch` (arrays or lists: ``dchi2_second``, ``p_inner``, ``p_bin``) and a
     Δχ² ``threshold``. Binaries below the fitter's shortest trial period ``p_bin_min`` are not
-    searched: their own orbit cannot be fitted, and its residuals would pose as a second orbit."""
+    searched: their own orbit cannot be fitted, and its residuals would pose as a second orbit.
+    A real survey may not know every binary's period: where ``p_bin`` is NaN and ``stats``
+    holds ``dchi2_orbit`` (χ²₅ − χ²₁), the first orbit must itself exceed the threshold
+    instead, so that the inner orbit is a binary's and not noise."""
     d2 = np.nan_to_num(np.asarray(stats["dchi2_second"], float), nan=-np.inf)
     p_bin = np.asarray(stats["p_bin"], float)
-    r = np.abs(np.log(np.asarray(stats["p_inner"], float) / p_bin))
-    return ((d2 > threshold) & (np.nan_to_num(r, nan=np.inf) <= np.log(period_tolerance))
-            & (p_bin >= p_bin_min))
+    known = np.isfinite(p_bin)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = np.abs(np.log(np.asarray(stats["p_inner"], float) / np.where(known, p_bin, 1.0)))
+    inner = np.nan_to_num(r, nan=np.inf) <= np.log(period_tolerance)
+    if "dchi2_orbit" in stats:
+        orbit = np.nan_to_num(np.asarray(stats["dchi2_orbit"], float), nan=-np.inf) > threshold
+        inner = np.where(known, inner, orbit)
+    else:
+        inner = inner & known
+    return (d2 > threshold) & inner & ~(p_bin < p_bin_min)
 
 
 __all__ = [

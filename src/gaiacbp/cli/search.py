@@ -29,10 +29,9 @@ def cmd_search(args) -> int:
                               **fap)
     settings.check()
     model = load_model(args.model or (models_dir() / "inference" / "default.toml"))
-    settings = settings.for_model(model)
     if not args.inputs:
         raise InputError("search: give the epoch files (files, folders or globs) to search")
-    report = run_search(args.inputs, args.hosts, out, settings, scheduler=args.scheduler,
+    report = run_search(args.inputs, args.hosts, out, model, settings, scheduler=args.scheduler,
                         n_workers=args.workers, worker_setup=enable_x64,
                         progress=not args.json)
     figures = _figures(out) if not args.no_plots else []
@@ -65,6 +64,10 @@ def _print_report(r: dict, figures) -> None:
     for name, n in r["classes"].items():
         print(f"  {name:>22}: {n}")
     print(f"  {'detections':>22}: {r['n_detections']} (with posterior samples)")
+    if r["outside_mass_support"]:
+        print(f"  not in detections.ecsv: {len(r['outside_mass_support'])} that pass the rule but "
+              f"that the model cannot take (no mass sample in its support, or no detectable "
+              f"planet at its host; listed in report.json)")
     for key, what in (("not_in_hosts", "sources in the epochs but not in the hosts table"),
                       ("hosts_without_epochs", "hosts without epochs"),
                       ("too_few_transits", "sources with too few transits to fit")):

@@ -45,7 +45,7 @@ from gaiacbp.yields.selection import (
     padded_size,
     smooth_detection_curve,
 )
-from gaiacbp.yields.source_selection import survey_levels
+from gaiacbp.yields.source_selection import level_survey, survey_levels
 
 from .periods import PERIOD_WINDOW_SIGMA, PeriodTerms
 
@@ -320,7 +320,10 @@ def _prepare_period_data(survey: Survey, host_index, det_cols: dict, model: Mode
     if not (geom.tau > 0).any():
         raise InputError(f"survey has no accessible binary: none has k_crit P_bin <= "
                          f"{g.duration_day:.1f} d (the {g.duration_yr:g}-yr mission)")
-    cs = compress_period_survey(geom, model)
+    if survey.selection is None:
+        cs = compress_period_survey(geom, model)
+    else:  # each source's own selection: its levels as weighted pseudo-binaries
+        geom, cs = _own_selection_periods(survey, geom, model)
     n = len(host_index)
     for i in range(n):
         if not geom.tau[host_index[i]] > 0:
@@ -350,6 +353,22 @@ def _prepare_period_data(survey: Survey, host_index, det_cols: dict, model: Mode
         t_samples=None if t_samples is None else _pad(t_samples, n_pad, 0.05),
         log_jac=None if log_jac is None else _pad(log_jac, n_pad, -0.05))
     return PopulationData(cs, det._replace(period=terms))
+
+
+def _own_selection_periods(survey: Survey, geom, model: ModelConfig):
+    """The period-ratio population's selection from each source's own levels
+    (:func:`gaiacbp.yields.source_selection.level_survey`, the levels taken at the middle of
+    each source's range of planet periods, k_crit P_bin e^{τ/2}): the survey compressed over
+    every level with its weight, and the geometry of each source's middle level (b = B/2), which
+    the detections' own terms use."""
+    p_ref = geom.k_crit * np.asarray(survey.p_bin) * np.exp(0.5 * np.maximum(geom.tau, 0.0))
+    pseudo, weights = level_survey(survey, p_ref, model.gaia.snr_threshold)
+    g_all = period_geometry_padded(pseudo, model)
+    cs = compress_period_survey(g_all, model, weights=weights)
+    n = len(geom.w)
+    n_lev = len(weights) // n
+    mid = slice((n_lev // 2) * n, (n_lev // 2 + 1) * n)
+    return type(g_all)(*(np.asarray(x)[mid] for x in g_all)), cs
 
 
 def _period_samples(det_cols: dict, hosts: _HostPeriods, p, where: str, pad_to: int):

@@ -1,13 +1,13 @@
 """The search's detection rule and each source's classification.
 
-**The rule** (that of the P_det table and the epoch-level mocks,
-:func:`gaiacbp.astrometry.injection.recovered`): the planet's Δχ² — the second orbit's, χ²₁ −
-χ²₂ — above the survey's threshold, and the two-orbit model's inner orbit at the binary's
-period within the period tolerance (25 %) where the hosts table gives that period; where it
-does not, the first orbit must itself be significant (χ²₅ − χ²₁ above the threshold), so that
-the inner orbit is a binary's and not noise. A binary whose known period is shorter than the
-fitter's shortest trial period (2 d) is not searched: its own orbit cannot be fitted, and its
-residuals would pose as a second orbit.
+**The rule** (the one of the P_det table and the epoch-level mocks,
+:func:`gaiacbp.astrometry.injection.recovered`, extended to unknown periods): the planet's Δχ²
+— the second orbit's, χ²₁ − χ²₂ — above the survey's threshold, and the two-orbit model's inner
+orbit at the binary's period within the period tolerance (25 %) where the hosts table gives
+that period; where it does not, the first orbit must itself be significant (χ²₅ − χ²₁ above
+the threshold), so that the inner orbit is a binary's and not noise. A binary whose known
+period is shorter than the fitter's shortest trial period (2 d) is not searched: its own orbit
+cannot be fitted, and its residuals would pose as a second orbit.
 
 **Classes** (one per searched source, in this order):
 
@@ -23,25 +23,19 @@ residuals would pose as a second orbit.
 
 import numpy as np
 
-from gaiacbp.astrometry.fitting import FitConfig
-from gaiacbp.astrometry.injection import PERIOD_TOLERANCE
+from gaiacbp.astrometry.injection import PERIOD_TOLERANCE, recovered
 
 CLASSES = ("no_orbit", "binary", "circumbinary_candidate", "acceleration", "long_period")
 
 
 def passes_rule(delta_planet, delta_orbit, p_inner_day, p_bin_day, threshold: float, *,
-                period_tolerance: float = PERIOD_TOLERANCE,
-                p_bin_min: float = FitConfig().p_min_day) -> np.ndarray:
-    """Whether each source passes the detection rule (module docstring); ``p_bin_day`` NaN:
-    the binary's period is not known."""
-    d2 = np.nan_to_num(np.asarray(delta_planet, float), nan=-np.inf)
-    p_bin = np.asarray(p_bin_day, float)
-    known = np.isfinite(p_bin)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        r = np.abs(np.log(np.asarray(p_inner_day, float) / np.where(known, p_bin, 1.0)))
-    inner = np.where(known, np.nan_to_num(r, nan=np.inf) <= np.log(period_tolerance),
-                     np.nan_to_num(np.asarray(delta_orbit, float), nan=-np.inf) > threshold)
-    return (d2 > threshold) & inner & ~(p_bin < p_bin_min)
+                period_tolerance: float = PERIOD_TOLERANCE) -> np.ndarray:
+    """Whether each source passes the detection rule (module docstring;
+    :func:`gaiacbp.astrometry.injection.recovered`, the one rule); ``p_bin_day`` NaN: the
+    binary's period is not known."""
+    return recovered({"dchi2_second": delta_planet, "dchi2_orbit": delta_orbit,
+                      "p_inner": p_inner_day, "p_bin": p_bin_day}, threshold,
+                     period_tolerance=period_tolerance)
 
 
 def classify(passes, delta_orbit, p_first_day, p_planet_day, threshold: float, *,

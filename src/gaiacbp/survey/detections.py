@@ -68,7 +68,8 @@ def _resampled(post: "PosteriorSamples", key, n_samples: int):
 
 
 def detection_table(post: "PosteriorSamples", host_id, *, key, n_samples: int = 1000):
-    """Detections in the format of :func:`read_detections`, from epoch-level posterior samples.
+    """Detections in the catalogue's format
+    (:func:`gaiacbp.inference.catalogue.read_detections`) from epoch-level posterior samples.
 
     One row per system of ``post`` (binaries only: a single star has no mutual inclination);
     ``host_id`` names the survey row of each. The draws are resampled with their

@@ -10,8 +10,8 @@
   (:mod:`gaiacbp.yields.source_selection`);
 * ``detections.ecsv`` — the sources that pass the detection rule, with posterior samples
   (:func:`.detections.detection_table`; conditional on P_p = k P_bin for a fixed-k model), those
-  without a mass sample in the model's support listed in the report instead
-  (:func:`within_support`);
+  the model's likelihood cannot take (no mass sample in its support, a host where no planet
+  is detectable) listed in the report instead (:func:`within_support`);
 * ``candidates.ecsv`` — every searched source: its Δχ², the threshold and its error, UWE and
   F2 of the five-parameter model, its classification (:mod:`.classify`) and the fitted orbits;
 * ``report.json`` — counts, the sources not searched and why, the threshold with its classes.
@@ -97,31 +97,44 @@ def detections_table(parts: Path) -> QTable:
     return QTable(vstack(tables)) if tables else QTable()
 
 
-def within_support(det: QTable, survey: QTable, settings) -> np.ndarray:
-    """Detections with a mass sample inside the population's support, [max(M_min, the host's
-    lowest limit), M_cap] (the likelihood's condition; the host's limit from its own selection
-    at P_p = k P_bin with a fixed k, else M_min alone)."""
+def within_support(det: QTable, survey: QTable, model) -> np.ndarray:
+    """Detections the population ``model``'s likelihood can take: a mass sample inside
+    [max(M_min, the host's lowest limit), M_cap] and a host that can have a detectable planet —
+    with a fixed k, the host's own selection at P_p = k P_bin reaches some planet; with a
+    period-ratio law, the host's stability limit k_crit P_bin lies within the mission."""
     if not len(det):
         return np.zeros(0, bool)
+    from gaiacbp.yields.selection import Survey
+
+    p = model.planets
     ms = np.asarray(getattr(det["mass_samples"], "value", det["mass_samples"]), float)
-    lo = np.full(len(det), settings.mass_min_mj)
-    if settings.period_ratio is not None:
+    row = {str(i): j for j, i in enumerate(survey["id"])}
+    r = np.array([row[str(h)] for h in det["host_id"]], int)
+    m1, m2 = (survey[k].to_value(u.M_sun)[r] for k in ("m1", "m2"))
+    p_bin, dist = survey["p_bin"].to_value(u.day)[r], survey["distance"].to_value(u.pc)[r]
+    lo = np.full(len(det), p.mass_min_mj)
+    if p.has_period_law:
+        from gaiacbp.yields.periods import period_geometry_padded
+
+        sv = Survey(*(np.asarray(x, float) for x in (
+            m1 + m2, p_bin, dist, survey["sigma_m"].to_value(u.uas)[r],
+            np.asarray(survey["n_meas"], float)[r], m2 / (m1 + m2),
+            np.asarray(survey["e_bin"], float)[r])))
+        reach = np.asarray(period_geometry_padded(sv, model).tau) > 0
+    else:
         from gaiacbp.yields.source_selection import SourceSelection, source_levels
 
-        row = {str(i): j for j, i in enumerate(survey["id"])}
-        r = np.array([row[str(h)] for h in det["host_id"]], int)
         sel = SourceSelection(np.asarray(survey.meta["selection"]["log_x"]),
                               survey["alpha_lim"].to_value(u.mas)[r],
                               survey.meta["selection"]["duration_day"])
-        m_bin = (survey["m1"] + survey["m2"]).to_value(u.M_sun)[r]
-        lv = source_levels(m_bin, settings.period_ratio * survey["p_bin"].to_value(u.day)[r],
-                           survey["distance"].to_value(u.pc)[r], sel)
+        lv = source_levels(m1 + m2, p.period_ratio * p_bin, dist, sel)
         lo = np.maximum(lo, np.asarray(lv.m_lim)[0])
-    return np.any((ms >= lo[:, None]) & (ms <= settings.mass_cap_mj), axis=1)
+        reach = np.asarray(lv.weight).sum(0) > 0
+    return reach & np.any((ms >= lo[:, None]) & (ms <= p.mass_cap_mj), axis=1)
 
 
 def write_outputs(out: Path, results, index: dict, hosts, threshold: dict, span: float,
-                  settings, *, wall_s: dict) -> dict:
+                  settings, model, *, wall_s: dict) -> dict:
     """Write the four outputs into ``out`` and return the report."""
     parts = out / "parts"
     cand = candidates_table(results, threshold)
@@ -129,7 +142,7 @@ def write_outputs(out: Path, results, index: dict, hosts, threshold: dict, span:
     survey.meta["threshold"] = {k: threshold[k] for k in ("value", "error", "fap", "n_null")}
     survey.meta["detections_period_ratio"] = settings.period_ratio
     det = detections_table(parts)
-    inside = within_support(det, survey, settings)
+    inside = within_support(det, survey, model)
     outside = [str(h) for h in np.asarray(det["host_id"])[~inside]] if len(det) else []
     det = det[inside] if len(det) else det
     cand["in_detections"] = np.isin(cand["source_id"].astype(str),
@@ -143,7 +156,7 @@ def write_outputs(out: Path, results, index: dict, hosts, threshold: dict, span:
         "n_read": index["n_read"], "n_searched": len(cand), "classes": counts,
         "n_detections": len(det), "threshold": threshold, "span_day": span,
         "outside_mass_support": outside,
-        "mass_support_mj": [settings.mass_min_mj, settings.mass_cap_mj],
+        "model": model.source,
         "detections_period_ratio": settings.period_ratio,
         "not_in_hosts": index["not_in_hosts"],
         "hosts_without_epochs": index["hosts_without_epochs"],

@@ -40,10 +40,10 @@ class SearchSettings:
     threshold), ``threshold`` (a fixed Δχ² instead: no null fits), ``n_nulls`` (pooled null
     fits), ``n_samples`` (posterior samples per detection), ``seed``, ``skip_bad`` (a bad
     source of a bulk file is reported and skipped instead of refusing the file), and of the
-    population model the detections are for (:meth:`for_model`): ``period_ratio`` (a fixed k:
-    the detections' posteriors conditional on P_p = k P_bin; None: marginal over the period)
-    and its mass support [``mass_min_mj``, ``mass_cap_mj``] (a detection with no mass sample
-    inside it is listed, not written to the detections)."""
+    population model the detections are for (:meth:`SearchSettings.for_model`): ``period_ratio`` (a fixed k:
+    the detections' posteriors conditional on P_p = k P_bin; None: marginal over the
+    period) and ``model`` (its file: a detection its likelihood cannot take is listed, not
+    written, :func:`.outputs.within_support`)."""
 
     fap: float = SURVEY_FAP
     threshold: float | None = None
@@ -52,15 +52,14 @@ class SearchSettings:
     seed: int = 0
     skip_bad: bool = False
     period_ratio: float | None = None
-    mass_min_mj: float = 0.0
-    mass_cap_mj: float = float("inf")
+    model: str = ""
 
     def for_model(self, model) -> "SearchSettings":
-        """These settings with the population model's k (None with a period-ratio law) and
-        mass support."""
+        """These settings for the population ``model``: its k (None with a period-ratio law)
+        and its file."""
         p = model.planets
         return replace(self, period_ratio=None if p.has_period_law else float(p.period_ratio),
-                       mass_min_mj=float(p.mass_min_mj), mass_cap_mj=float(p.mass_cap_mj))
+                       model=str(model.source))
 
     def check(self) -> None:
         """Refuse settings that cannot be right, in one line."""
@@ -96,11 +95,13 @@ def _claim(out: Path, manifest: dict) -> None:
     path.write_text(dumps_json(manifest, indent=1) + "\n")
 
 
-def run_search(inputs, hosts_path, out, settings: SearchSettings = SearchSettings(), *,
+def run_search(inputs, hosts_path, out, model, settings: SearchSettings = SearchSettings(), *,
                scheduler: str | None = None, n_workers: int | None = None, worker_setup=None,
                progress: bool = True) -> dict:
-    """Search the epoch files ``inputs`` for the hosts of ``hosts_path`` in ``out`` (module
-    docstring); returns the report (also ``out``/report.json)."""
+    """Search the epoch files ``inputs`` for the hosts of ``hosts_path`` in ``out`` for the
+    population ``model`` (a :class:`~gaiacbp.config.ModelConfig`; module docstring); returns
+    the report (also ``out``/report.json)."""
+    settings = settings.for_model(model)
     settings.check()
     out = Path(out)
     hosts = read_hosts(hosts_path)
@@ -136,7 +137,7 @@ def run_search(inputs, hosts_path, out, settings: SearchSettings = SearchSetting
                                "n_samples": settings.n_samples,
                                "period_ratio": settings.period_ratio},
                        name="search", **common)
-    return write_outputs(out, res.results, index, hosts, threshold, span, settings,
+    return write_outputs(out, res.results, index, hosts, threshold, span, settings, model,
                          wall_s={"search": res.wall_s})
 
 

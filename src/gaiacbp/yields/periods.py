@@ -363,7 +363,7 @@ def period_geometry_padded(survey: Survey, model: ModelConfig):
                          "(column 'e_bin') and mass ratio")
     n_pad = padded_size(n)
     padded = Survey(*(jnp.asarray(pad_rows(x, n_pad, v)) for x, v in zip(
-        survey, (1.0, 1.0, 1.0, 1.0, 1.0, 0.5, 0.0), strict=True)))
+        survey[:7], (1.0, 1.0, 1.0, 1.0, 1.0, 0.5, 0.0), strict=True)))
     geom = _geometry_jit(padded, rule=p.stability, log_span=math.log(p.period_ratio_span),
                          snr_threshold=g.snr_threshold, duration_day=g.duration_day)
     return PeriodGeometry(*(np.asarray(x)[:n] for x in geom))

@@ -43,12 +43,10 @@ class SourceSelection(NamedTuple):
     duration_day: float
 
 
-def source_levels(m_bin, p_planet_day, distance_pc, sel: SourceSelection) -> Levels:
-    """The :class:`~.selection.Levels` [B, n] of each source's own selection for planets of
-    period ``p_planet_day`` [d] around binaries of total mass ``m_bin`` [M☉] at
-    ``distance_pc`` [pc] (module docstring)."""
+def _ln_alpha(sel: SourceSelection, p_planet_day) -> np.ndarray:
+    """ln α_lim,b [n, B] [ln mas] at each source's planet period (+∞: unreachable)."""
     ln_a = np.log(np.asarray(sel.alpha_lim, float))  # [n, C, B]; +inf stays +inf
-    n, n_x, n_lev = ln_a.shape
+    n, n_x, _ = ln_a.shape
     nodes = np.asarray(sel.log_x, float)
     lx = np.broadcast_to(np.log(np.asarray(p_planet_day, float) / sel.duration_day), (n,))
     i0 = np.clip(np.searchsorted(nodes, lx) - 1, 0, max(n_x - 2, 0))
@@ -59,12 +57,41 @@ def source_levels(m_bin, p_planet_day, distance_pc, sel: SourceSelection) -> Lev
     lo, hi = ln_a[rows, i0], ln_a[rows, i1]
     with np.errstate(invalid="ignore"):
         out = np.where(wt == 0.0, lo, np.where(wt == 1.0, hi, (1.0 - wt) * lo + wt * hi))
-    out = np.where((lx > nodes[-1])[:, None], np.inf, out)  # beyond the longest period searched
+    return np.where((lx > nodes[-1])[:, None], np.inf, out)  # beyond the longest period
+
+
+def source_levels(m_bin, p_planet_day, distance_pc, sel: SourceSelection) -> Levels:
+    """The :class:`~.selection.Levels` [B, n] of each source's own selection for planets of
+    period ``p_planet_day`` [d] around binaries of total mass ``m_bin`` [M☉] at
+    ``distance_pc`` [pc] (module docstring)."""
+    out = _ln_alpha(sel, p_planet_day)
+    n_lev = out.shape[1]
     sigma = jnp.asarray(1e3 * np.exp(np.minimum(out, 50.0)).T)  # [B, n] µas, finite
     m_lim = np.asarray(mass_limit_mj(as_float(m_bin), as_float(p_planet_day),
                                      as_float(distance_pc), sigma, 1.0, 1.0))
     reach = np.isfinite(out).T
     return Levels(np.where(reach, m_lim, UNREACHABLE_MJ), np.where(reach, 1.0 / n_lev, 0.0))
+
+
+def level_survey(survey: Survey, p_ref_day, snr_threshold: float) -> tuple[Survey, np.ndarray]:
+    r"""The period-ratio population's view of each source's own selection: B pseudo-binaries
+    per source (level-major: row b n + j is level b of source j), each a step criterion at
+    S/N ``snr_threshold`` whose limit signature thr σ/√N is α_lim,b at the source's reference
+    period ``p_ref_day`` [d], with its weight 1/B (0 where unreachable). Within a source's
+    range of planet periods the limit then scales as k^{−2/3}, as the closed form of
+    :mod:`.periods` needs: α_lim's own change with P across the range (small for periods
+    well inside the data span) is not followed."""
+    ln_a = _ln_alpha(survey.selection, p_ref_day)  # [n, B]
+    n, n_lev = ln_a.shape
+    reach = np.isfinite(ln_a).T.ravel()  # level-major
+    sigma = 1e3 * np.exp(np.where(np.isfinite(ln_a), ln_a, 0.0)).T.ravel() / snr_threshold
+
+    def rep(x):
+        return None if x is None else jnp.tile(jnp.asarray(x), n_lev)
+
+    pseudo = Survey(rep(survey.m_bin), rep(survey.p_bin), rep(survey.distance),
+                    jnp.asarray(sigma), jnp.ones(n * n_lev), rep(survey.mu), rep(survey.e_bin))
+    return pseudo, np.where(reach, 1.0 / n_lev, 0.0)
 
 
 def survey_levels(survey: Survey, model: ModelConfig, period_ratio=None) -> Levels:
@@ -79,4 +106,5 @@ def survey_levels(survey: Survey, model: ModelConfig, period_ratio=None) -> Leve
     return survey_levels_padded(survey, period_ratio=k, detection=detection_model(model))
 
 
-__all__ = ["UNREACHABLE_MJ", "SourceSelection", "source_levels", "survey_levels"]
+__all__ = ["UNREACHABLE_MJ", "SourceSelection", "level_survey", "source_levels",
+           "survey_levels"]
