@@ -22,7 +22,7 @@ NOTEBOOKS = sorted(NOTEBOOK_DIR.glob("*.ipynb"))
 # calibration, the epoch-level layer and the periods 1.5–4.5 min (fits and XLA compilation):
 # opt-in (`pytest -m slow`), which keeps the default suite near 10 min on 2 cores; the
 # precision notebook stays in it
-SLOW_NOTEBOOKS = ("02-", "03-", "04-", "05-", "06-", "07-")
+SLOW_NOTEBOOKS = ("02-", "03-", "04-", "05-", "06-", "07-", "08-")
 RUNS = [pytest.param(p, marks=pytest.mark.slow) if p.stem.startswith(SLOW_NOTEBOOKS) else p
         for p in NOTEBOOKS]
 

@@ -29,9 +29,20 @@ def cmd_search(args) -> int:
                               **fap)
     settings.check()
     model = load_model(args.model or (models_dir() / "inference" / "default.toml"))
-    if not args.inputs:
-        raise InputError("search: give the epoch files (files, folders or globs) to search")
-    report = run_search(args.inputs, args.hosts, out, model, settings, scheduler=args.scheduler,
+    inputs = list(args.inputs)
+    if args.from_archive:
+        from gaiacbp.survey import read_hosts
+        from gaiacbp.survey.fetch import fetch_epochs
+
+        ids = read_hosts(args.hosts).source_id
+        inputs.append(str(fetch_epochs(ids, args.from_archive, url=args.archive_url,
+                                       progress=not args.json)))
+    elif args.archive_url:
+        raise InputError("search: --archive-url needs --from-archive CACHE")
+    if not inputs:
+        raise InputError("search: give the epoch files (files, folders or globs) to search, "
+                         "or --from-archive CACHE")
+    report = run_search(inputs, args.hosts, out, model, settings, scheduler=args.scheduler,
                         n_workers=args.workers, worker_setup=enable_x64,
                         progress=not args.json)
     figures = _figures(out) if not args.no_plots else []
@@ -90,6 +101,13 @@ def add_commands(sub) -> None:
                    "p_bin_day, e_bin")
     s.add_argument("--out", required=True, help="output folder (new or empty; an interrupted "
                    "search in it is resumed)")
+    s.add_argument("--from-archive", metavar="CACHE",
+                   help="fetch each host's EPOCH_ASTROMETRY product from the Gaia archive "
+                   "(astroquery's DataLink) into the folder CACHE (a rerun fetches only what "
+                   "is missing), then search it")
+    s.add_argument("--archive-url", metavar="URL",
+                   help="--from-archive: the archive's address (default ESA's, "
+                   "https://gea.esac.esa.int/)")
     s.add_argument("--model", help="the population model the detections are for (default "
                    "models/inference/default.toml): a fixed k gives posteriors conditional on "
                    "P_p = k P_bin, a period-ratio law marginal ones; its mass support")

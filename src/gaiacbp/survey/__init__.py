@@ -3,6 +3,7 @@ detections — the stage between the astrometry (the cascade, the posteriors) an
 selection's levels) below and the inference above, which reads what it writes.
 
 * :mod:`.hosts` — the hosts table and the stellar-mass check;
+* :mod:`.fetch` — the epoch files from the Gaia archive (astroquery's DataLink), cached;
 * :mod:`.shards` — the input streamed once into shards (bounded memory);
 * :mod:`.threshold` — the pooled null distribution and the survey's threshold;
 * :mod:`.selection` — each source's own P_det from its epochs;

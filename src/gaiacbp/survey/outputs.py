@@ -82,7 +82,8 @@ def survey_table(results, hosts, parts: Path, span: float) -> QTable:
     t["n_meas"] = _column(results, "n_transits", int)
     t["sigma_m"] = (1e3 * _column(results, "sigma_eff_mas")) * u.uas
     t["gmag"] = hosts.gmag[r] * u.mag
-    t["alpha_lim"] = np.stack([alpha[int(s)] for s in sid]) * u.mas
+    # float32: 7 digits are plenty for a P_det level, and the table is ~3x smaller
+    t["alpha_lim"] = np.stack([alpha[int(s)] for s in sid]).astype(np.float32) * u.mas
     t.meta["selection"] = {
         "log_x": np.log(period_nodes(span) / span).tolist(), "duration_day": span,
         "levels": N_LEVELS, "orientations": N_ORIENTATIONS, "dof": PLANET_DOF,

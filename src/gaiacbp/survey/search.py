@@ -40,10 +40,10 @@ class SearchSettings:
     threshold), ``threshold`` (a fixed Δχ² instead: no null fits), ``n_nulls`` (pooled null
     fits), ``n_samples`` (posterior samples per detection), ``seed``, ``skip_bad`` (a bad
     source of a bulk file is reported and skipped instead of refusing the file), and of the
-    population model the detections are for (:meth:`SearchSettings.for_model`): ``period_ratio`` (a fixed k:
-    the detections' posteriors conditional on P_p = k P_bin; None: marginal over the
-    period) and ``model`` (its file: a detection its likelihood cannot take is listed, not
-    written, :func:`.outputs.within_support`)."""
+    population model the detections are for (:meth:`SearchSettings.for_model`):
+    ``period_ratio`` (a fixed k: the detections' posteriors conditional on P_p = k P_bin;
+    None: marginal over the period) and ``model`` (its file: a detection its likelihood
+    cannot take is listed, not written, :func:`.outputs.within_support`)."""
 
     fap: float = SURVEY_FAP
     threshold: float | None = None
