@@ -14,6 +14,7 @@ each hyperparameter's truth lies inside its 90 % interval.
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -36,7 +37,7 @@ def one_seed(seed: int, work: Path, r_max: float, threshold: float, nulls: int) 
     from astropy.table import Table
 
     m, s = work / f"mock_{seed}", work / f"search_{seed}"
-    t_mock = run(["mock", "--level", "epochs", "--write-epochs", "--null-fraction", "1",
+    t_mock = 0.0 if (m / "truth.json").exists() else run(["mock", "--level", "epochs", "--write-epochs", "--null-fraction", "1",
                   "--set", f"mock.r_max_pc={r_max}", "--threshold", str(threshold),
                   "--seed", str(seed), "--out", str(m), "--json"])
     t_search = run(["search", str(m / "epochs"), "--hosts", str(m / "hosts.ecsv"), "--out",
@@ -78,6 +79,8 @@ def main() -> None:
     a = ap.parse_args()
     work = Path(a.work)
     work.mkdir(parents=True, exist_ok=True)
+    for seed in a.seeds:
+        shutil.rmtree(work / f"search_{seed}", ignore_errors=True)
     rows = []
     for seed in a.seeds:
         r = one_seed(seed, work, a.r_max, a.threshold, a.nulls)

@@ -30,7 +30,9 @@ def main() -> None:
     from gaiacbp.cli._common import enable_x64
     from gaiacbp.survey.injection import compare_bins, injection_batch
 
-    rows = {k: [] for k in ("mass_mj", "period_day", "predicted", "recovered", "alpha_mas")}
+    rows = {k: [] for k in ("mass_mj", "period_day", "predicted", "recovered", "alpha_mas",
+                            "period_recovered", "delta_chi2_over_threshold", "p_inner_day",
+                            "p_outer_day", "p_bin_day")}
     wall = 0.0
     for s in map(Path, a.searches):
         index = json.loads((s / "shards" / "shards.json").read_text())
@@ -54,12 +56,24 @@ def main() -> None:
               f"predicted {b['predicted']:.3f} ± {b['band_2sigma']:.3f}"
               f"{'' if b['within'] else '  OUTSIDE'}")
     tot_r, tot_p = float(np.mean(rows["recovered"])), float(np.mean(rows["predicted"]))
+    # why the predicted ones were missed: Δχ² below the threshold, the inner orbit not the
+    # binary's, or the outer orbit not at the injected period
+    arr = {k: np.asarray(v, float) for k, v in rows.items()}
+    likely = (arr["predicted"] > 0.9) & (arr["recovered"] == 0)
+    why = {"n_predicted_above_0.9": int((arr["predicted"] > 0.9).sum()),
+           "missed": int(likely.sum()),
+           "recovered_outer_period_off": int(((arr["predicted"] > 0.9) & (arr["recovered"] == 1)
+                                              & (arr["period_recovered"] == 0)).sum()),
+           "missed_below_threshold": int((likely & (arr["delta_chi2_over_threshold"] <= 1)).sum()),
+           "missed_inner_not_binary": int((likely & (np.abs(np.log(
+               arr["p_inner_day"] / arr["p_bin_day"])) > np.log(1.25))).sum())}
+    print(json.dumps(why))
     print(f"{len(rows['predicted'])} injections: recovered {tot_r:.3f}, predicted {tot_p:.3f}; "
           f"{n_in} of {len(bins)} bins within 2σ; {wall:.0f} s")
     RESULTS.write_text(json.dumps({"searches": a.searches, "repeats": a.repeats,
                                    "n": len(rows["predicted"]), "recovered": tot_r,
                                    "predicted": tot_p, "bins_within": n_in,
-                                   "bins": bins, "wall_s": wall,
+                                   "bins": bins, "missed": why, "wall_s": wall,
                                    "load_avg_1min": os.getloadavg()[0]}, indent=1) + "\n")
 
 

@@ -29,7 +29,7 @@ from gaiacbp.astrometry.injection import PERIOD_TOLERANCE
 from gaiacbp.astrometry.posterior import laplace_posterior
 from gaiacbp.campaign import batch_key
 
-from .classify import classify, passes_rule
+from .classify import binary_seen, classify, passes_rule
 from .detections import LAPLACE_OVERSAMPLING, detection_table
 from .selection import source_selection
 from .shards import load_shard
@@ -91,6 +91,9 @@ def search_batch(index: int, seed: int, *, shards: str, parts: str, threshold: f
                                      span=_data_spans(rows))
     orbits = np.stack([res.one.period_day[:, 0], res.one.ecc[:, 0], res.one.t_peri_day[:, 0]], 1)
     alpha = source_selection(rows, orbits, isb, threshold, span)
+    seen = binary_seen(np.asarray(res.delta_chi2_orbit), orbits[:, 0], p_bin, threshold)
+    alpha[~seen] = np.inf  # no planet passes the rule where the binary's orbit does not show
+    out["binary_seen"] = seen.tolist()
     parts = Path(parts)
     parts.mkdir(parents=True, exist_ok=True)
     tmp = parts / f"part_{index:06d}.tmp.npz"

@@ -38,6 +38,21 @@ def passes_rule(delta_planet, delta_orbit, p_inner_day, p_bin_day, threshold: fl
                      period_tolerance=period_tolerance)
 
 
+def binary_seen(delta_orbit, p_first_day, p_bin_day, threshold: float, *,
+                period_tolerance: float = PERIOD_TOLERANCE) -> np.ndarray:
+    """Whether each source's data show its binary's orbit — the first orbit significant and,
+    where the binary's period is known, at that period: the rule can pass only where the inner
+    orbit of the two-orbit model is the binary's, so a source whose binary does not show has
+    no detectable planet (its own selection is 0, :mod:`.selection`)."""
+    orbit = np.nan_to_num(np.asarray(delta_orbit, float), nan=-np.inf) > threshold
+    p_bin = np.asarray(p_bin_day, float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = np.abs(np.log(np.asarray(p_first_day, float) / p_bin))
+    at = np.where(np.isfinite(p_bin), np.nan_to_num(r, nan=np.inf) <= np.log(period_tolerance),
+                  True)
+    return orbit & at
+
+
 def classify(passes, delta_orbit, p_first_day, p_planet_day, threshold: float, *,
              span) -> list[str]:
     """The class of each source (module docstring); ``span`` [d]: each source's data span."""
@@ -51,4 +66,4 @@ def classify(passes, delta_orbit, p_first_day, p_planet_day, threshold: float, *
     return out.tolist()
 
 
-__all__ = ["CLASSES", "classify", "passes_rule"]
+__all__ = ["CLASSES", "binary_seen", "classify", "passes_rule"]

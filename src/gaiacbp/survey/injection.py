@@ -1,14 +1,19 @@
 r"""The check of each source's own selection: planets injected into the searched sources' epochs.
 
 :func:`injection_batch` takes the sources of one shard of a search, adds to each source's
-*observed* abscissae the signal of one circular planet — period log-uniform over the stored
-curve's periods up to the data span, orientation isotropic, periastron and phase uniform,
+*observed* abscissae the signal of one circular planet — period log-uniform from
+:data:`K_MIN` × the binary's period (the hosts table's, else the fitted one; a circumbinary
+planet is the outer orbit) to the data span (sources where that range is empty get none),
+orientation isotropic, periastron and phase uniform,
 signature α log-uniform over [½, 4] × the signature at which the source's own curve reaches
 ½ at that period — and runs the search on the result: the cascade, the detection rule at the
 survey's threshold. It returns, per injection, the planet (α [mas], mass [M_J] from the host's
-mass and distance, period [d]), whether it was recovered (the rule, and the outer orbit's
-period within 25 % of the injected one) and the P_det that the source's own selection predicts
-(:func:`gaiacbp.survey.selection.detection_curve` at its λ₁ interpolated in ln P). Binned in
+mass and distance, period [d]), whether it was recovered — whether the source enters the
+detection list, the rule passed, which is what the selection's P_det is the probability of
+(whether the outer orbit is also at the injected period, within 25 %, is reported beside it) —
+and the P_det that the source's own selection predicts
+(:func:`gaiacbp.survey.selection.detection_curve` at its λ₁ interpolated in ln P; 0 where the
+binary's orbit does not show in the data, :func:`.classify.binary_seen`). Binned in
 mass and period, the recovered fraction is compared with the mean prediction
 (``benchmarks/search_injection.py``).
 """
@@ -24,19 +29,21 @@ from gaiacbp.astrometry.injection import PERIOD_TOLERANCE
 from gaiacbp.astrometry.model import orbit_columns, planet_mass_from_reflex, thiele_innes
 from gaiacbp.campaign import batch_key
 
-from .classify import passes_rule
+from .classify import binary_seen, passes_rule
 from .selection import detection_curve, period_nodes, unit_noncentralities
 from .shards import load_shard
 
+K_MIN: float = 3.0  # the shortest injected period, in binary periods
 
-def _planets(key, n: int, span: float, data_span):
+
+def _planets(key, n: int, p_bin, data_span):
     ks = jax.random.split(key, 6)
 
     def u(k):
         return np.asarray(jax.random.uniform(k, (n,)))
 
-    p_lo = period_nodes(span)[0]
-    period = np.exp(math.log(p_lo) + u(ks[0]) * (np.log(data_span) - math.log(p_lo)))
+    p_lo = np.maximum(K_MIN * np.asarray(p_bin, float), period_nodes(2000.0)[0])
+    period = np.exp(np.log(p_lo) + u(ks[0]) * (np.log(data_span) - np.log(p_lo)))
     return {"period": period, "inc": np.arccos(1 - 2 * u(ks[1])),
             "omega": 2 * math.pi * u(ks[2]), "node": math.pi * u(ks[3]),
             "phase": u(ks[4]), "scale": np.exp(math.log(0.5) + u(ks[5]) * math.log(8.0))}
@@ -65,7 +72,8 @@ def injection_batch(index: int, seed: int, *, shards: str, threshold: float, spa
                        base.one.t_peri_day[:, 0]], 1)
     t = np.where(rows.mask, rows.t, np.nan)
     data_span = np.nanmax(t, 1) - np.nanmin(t, 1)
-    pl = _planets(batch_key(seed, index), n, span, data_span)
+    p_bin = np.where(np.isfinite(host["p_bin_day"]), host["p_bin_day"], orbits[:, 0])
+    pl = _planets(batch_key(seed, index), n, p_bin, data_span)
     lam = _interp_lambda(unit_noncentralities(rows, orbits, isb, span), pl["period"], span)
     alpha50 = np.empty(n)
     pred_at = np.empty(n)
@@ -87,14 +95,25 @@ def injection_batch(index: int, seed: int, *, shards: str, threshold: float, spa
                      np.asarray(res.two.period_day[:, 0]), host["p_bin_day"], threshold)
     near = np.abs(np.log(np.asarray(res.two.period_day[:, 1]) / pl["period"])) <= math.log(
         PERIOD_TOLERANCE)
+    seen = binary_seen(np.asarray(base.delta_chi2_orbit), orbits[:, 0], host["p_bin_day"],
+                       threshold)
+    pred_at = np.where(seen, pred_at, 0.0)
     plx = 1e3 / np.asarray(host["distance_pc"])
     mass = np.asarray(planet_mass_from_reflex(alpha, plx, pl["period"],
                                               np.asarray(host["m1"]) + np.asarray(host["m2"])))
-    keep = np.isfinite(alpha)
+    # no injection where no outer planet fits in the span, or where the search found one
+    keep = np.isfinite(alpha) & (K_MIN * p_bin < data_span) & ~passes_rule(
+        np.asarray(base.delta_chi2_planet), np.asarray(base.delta_chi2_orbit),
+        np.asarray(base.two.period_day[:, 0]), host["p_bin_day"], threshold)
     return {"source_id": [int(s) for s in np.asarray(ids)[keep]],
             "alpha_mas": alpha[keep].tolist(), "mass_mj": mass[keep].tolist(),
             "period_day": pl["period"][keep].tolist(), "predicted": pred_at[keep].tolist(),
-            "recovered": (ok & near)[keep].tolist(), "n_unreachable": int((~keep).sum())}
+            "recovered": ok[keep].tolist(), "period_recovered": (ok & near)[keep].tolist(),
+            "delta_chi2_over_threshold": (np.asarray(res.delta_chi2_planet)[keep]
+                                          / threshold).tolist(),
+            "p_inner_day": np.asarray(res.two.period_day[:, 0])[keep].tolist(),
+            "p_outer_day": np.asarray(res.two.period_day[:, 1])[keep].tolist(),
+            "p_bin_day": p_bin[keep].tolist(), "n_skipped": int((~keep).sum())}
 
 
 def compare_bins(mass, period, predicted, recovered, *, mass_edges, period_edges) -> list[dict]:
@@ -119,4 +138,4 @@ def compare_bins(mass, period, predicted, recovered, *, mass_edges, period_edges
     return out
 
 
-__all__ = ["compare_bins", "injection_batch"]
+__all__ = ["K_MIN", "compare_bins", "injection_batch"]
