@@ -2,7 +2,8 @@
 archive files → ``gaiacbp search`` → ``gaiacbp fit`` of the search's outputs.
 
 Per seed: ``gaiacbp mock --level epochs --write-epochs --null-fraction 1`` (every binary of the
-survey simulated and written, so that the search sees the whole survey), ``gaiacbp search`` with
+survey simulated and written, so that the search sees the whole survey; a mock already in the
+work folder is reused, the search is run afresh), ``gaiacbp search`` with
 the pooled threshold, and ``gaiacbp fit S/detections.ecsv --survey S/survey.ecsv`` with the
 default inference model. Printed and stored (``benchmarks/results/search_end_to_end.json``): the
 agreement of the search's detection list with the mock's own, the pooled threshold, and whether
@@ -37,9 +38,11 @@ def one_seed(seed: int, work: Path, r_max: float, threshold: float, nulls: int) 
     from astropy.table import Table
 
     m, s = work / f"mock_{seed}", work / f"search_{seed}"
-    t_mock = 0.0 if (m / "truth.json").exists() else run(["mock", "--level", "epochs", "--write-epochs", "--null-fraction", "1",
-                  "--set", f"mock.r_max_pc={r_max}", "--threshold", str(threshold),
-                  "--seed", str(seed), "--out", str(m), "--json"])
+    t_mock = 0.0  # a mock already in the work folder is reused
+    if not (m / "truth.json").exists():
+        t_mock = run(["mock", "--level", "epochs", "--write-epochs", "--null-fraction", "1",
+                      "--set", f"mock.r_max_pc={r_max}", "--threshold", str(threshold),
+                      "--seed", str(seed), "--out", str(m), "--json"])
     t_search = run(["search", str(m / "epochs"), "--hosts", str(m / "hosts.ecsv"), "--out",
                     str(s), "--nulls", str(nulls), "--seed", str(seed), "--no-plots",
                     "--json"])
