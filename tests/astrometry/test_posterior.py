@@ -1,6 +1,6 @@
 """Per-detection posteriors from epoch astrometry (gaiacbp.astrometry.posterior): the model
 against a plain reference, the interim-prior weights, the detection table
-(gaiacbp.inference.catalogue.detection_table), Laplace against NUTS and the coverage of the
+(gaiacbp.survey.detections.detection_table), Laplace against NUTS and the coverage of the
 Laplace intervals."""
 
 from functools import partial
@@ -22,7 +22,8 @@ from gaiacbp.astrometry.model import (
 )
 from gaiacbp.astrometry.posterior import core
 from gaiacbp.astrometry.simulate import simulate_along_scan
-from gaiacbp.inference.catalogue import detection_columns, detection_table
+from gaiacbp.inference.catalogue import detection_columns
+from gaiacbp.survey.detections import detection_table
 
 # ----------------------------------------------------------------------------- helpers
 

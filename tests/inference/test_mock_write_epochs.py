@@ -80,7 +80,8 @@ def test_bulk_file_reads_back_to_the_mock_transits(written):
 def test_hosts_table_rows_and_units(written):
     t = QTable.read(written["dir"] / "hosts.ecsv")
     a, rows = written["arrays"], written["rows"]
-    assert t.colnames == ["source_id", "m1", "m2", "distance_pc", "gmag", "p_bin_day", "e_bin"]
+    assert t.colnames == ["source_id", "m1", "m2", "distance_pc", "gmag", "p_bin_day", "e_bin",
+                          "m_bin_err"]
     np.testing.assert_array_equal(t["source_id"], rows)
     units = {"m1": "solMass", "m2": "solMass", "distance_pc": "pc", "gmag": "mag",
              "p_bin_day": "d"}

@@ -91,3 +91,31 @@ def test_levels_of_a_step_selection_are_the_step_criterion():
     # beyond the last node (P_p > 1 T here) nothing is detected
     far = source_levels(m_bin, np.array([2000.0, 3000.0]), d, sel)
     assert np.all(far.weight == 0)
+
+
+def test_period_model_levels_of_a_step_selection_are_the_step_criterion():
+    # the period-ratio population reads each source's levels as weighted pseudo-binaries: a
+    # selection flat in period at the step criterion's signature compresses to the step's
+    from gaiacbp.config import load_model, models_dir
+    from gaiacbp.inference.data import _own_selection_periods
+    from gaiacbp.yields.periods import compress_period_survey, period_geometry_padded
+
+    model = load_model(models_dir() / "inference" / "periods.toml")
+    n = 5
+    rng = np.random.default_rng(2)
+    m1, m2 = rng.uniform(0.6, 1.2, n), rng.uniform(0.2, 0.6, n)
+    sigma, n_meas = rng.uniform(40, 120, n), rng.uniform(60, 90, n)
+    survey = Survey(jnp.asarray(m1 + m2), jnp.asarray(rng.uniform(5, 60, n)),
+                    jnp.asarray(rng.uniform(30, 150, n)), jnp.asarray(sigma),
+                    jnp.asarray(n_meas), jnp.asarray(m2 / (m1 + m2)),
+                    jnp.asarray(rng.uniform(0, 0.5, n)))
+    alpha = model.gaia.snr_threshold * sigma / np.sqrt(n_meas) / 1e3
+    sel = SourceSelection(np.log(np.array([1e-3, 0.5, 3.0])),
+                          np.broadcast_to(alpha[:, None, None], (n, 3, N_LEVELS)),
+                          model.gaia.duration_day)
+    geom = period_geometry_padded(survey, model)
+    step = compress_period_survey(geom, model)
+    mid, own = _own_selection_periods(survey._replace(selection=sel), geom, model)
+    np.testing.assert_allclose(mid.w, geom.w, rtol=1e-12)
+    for a, b in zip(own, step, strict=True):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-9, atol=1e-12)

@@ -13,7 +13,6 @@ Inference imports every stage below it (physics, population, config, yields); on
 
 from .catalogue import (
     detection_columns,
-    detection_table,
     read_detections,
     read_survey,
     read_truth,
@@ -44,7 +43,7 @@ from .sbc import run_replicate, run_sbc, sbc_batch, summarize_sbc
 
 __all__ = [
     "PAPER_TOTAL", "Detections", "FitResult", "FixedPopulation", "NutsResult", "NutsSampler",
-    "PopulationData", "catalogue_statistics", "detection_columns", "detection_table",
+    "PopulationData", "catalogue_statistics", "detection_columns",
     "draw_mock",
     "fit_catalogue", "fixed_population", "health_warnings", "log_likelihood",
     "paper_prior_predictive", "padded_survey", "population_model", "posterior_predictive",

@@ -25,12 +25,9 @@ ECSV (default) or FITS, with units (CSV too: no units, columns in the units abov
 with a message naming file, row and column: missing columns, missing or wrong units, NaNs,
 non-positive masses, periods or distances, a host id absent from the survey, duplicate ids.
 
-**Written from epoch astrometry**: :func:`detection_table` turns the per-detection posterior
-samples of :mod:`gaiacbp.astrometry.posterior` (drawn under the fitting prior, with the
-interim-prior weight of each draw: :mod:`gaiacbp.astrometry.posterior.core`) into detection rows
-with sample columns — resampled with those weights to equal-weight draws under the interim
-prior, each node known modulo 180° so that ``phi_samples`` take either candidate Φ with
-probability ½. Radians inside, degrees in the table (astropy units at that boundary only).
+**Written from epoch astrometry**: :func:`gaiacbp.survey.detections.detection_table` turns
+epoch-level posterior samples into detection rows with sample columns (the search and the
+epoch-level mocks write their detections with it).
 """
 
 import json
@@ -51,7 +48,6 @@ from gaiacbp.io import (
     read_table,
     write_table,
 )
-from gaiacbp.survey.detections import detection_table
 from gaiacbp.yields.forecast import survey_sigma_m
 
 from .truth import truth_json
@@ -315,5 +311,5 @@ def read_truth(path: str | Path) -> dict:
 
 
 __all__ = ["DETECTION_COLUMNS", "MOCK_UNITS", "SAMPLE_COLUMNS", "SURVEY_COLUMNS",
-           "detection_columns", "detection_table", "read_detections", "read_survey", "read_truth",
+           "detection_columns", "read_detections", "read_survey", "read_truth",
            "survey_columns", "survey_table", "write_mock"]

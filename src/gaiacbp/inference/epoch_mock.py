@@ -21,7 +21,7 @@ isotropic for the isotropic fraction; circular). Then, transit by transit:
   (:func:`gaiacbp.astrometry.posterior.laplace_posterior`, the host's mass with the mock's
   fractional error ``mock.binary_mass_frac_err``) **conditional on the planet's period at
   k × the fitted binary period**, as the population model has it, resampled to the
-  catalogue's sample format (:func:`gaiacbp.inference.catalogue.detection_table`: mass, Φ
+  catalogue's sample format (:func:`gaiacbp.survey.detections.detection_table`: mass, Φ
   (either node candidate) and period samples under the interim prior; the period samples are
   then that one value; :data:`LAPLACE_OVERSAMPLING` Laplace draws per sample).
 
@@ -75,11 +75,11 @@ from gaiacbp.population.inclination import (
     sample_isotropic,
 )
 from gaiacbp.population.massfunction import at_hyperparameters, quantile
-from gaiacbp.survey.detections import LAPLACE_OVERSAMPLING
+from gaiacbp.survey.detections import LAPLACE_OVERSAMPLING, detection_table
 from gaiacbp.yields.pdet import detection_model
 from gaiacbp.yields.selection import detection_levels
 
-from .catalogue import detection_table, survey_table
+from .catalogue import survey_table
 from .mock import draw_survey, truth_model
 
 
