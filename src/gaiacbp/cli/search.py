@@ -23,6 +23,8 @@ def cmd_search(args) -> int:
     check_cluster(args, "search")
     out = Path(args.out)
     check_writable(out, folder=True)
+    if args.fap is not None and args.threshold is not None:
+        raise InputError("search: give --fap (the pooled threshold's) or --threshold, not both")
     fap = {} if args.fap is None else {"fap": args.fap}
     settings = SearchSettings(threshold=args.threshold, n_nulls=args.nulls,
                               n_samples=args.samples, seed=args.seed, skip_bad=args.skip_bad,
@@ -98,7 +100,7 @@ def add_commands(sub) -> None:
                    "folders, globs, bulk multi-source files)")
     s.add_argument("--hosts", required=True, help="hosts table (ECSV/FITS/CSV): source_id, "
                    "m1, m2 [Msun], distance_pc (or parallax_mas), gmag and, where known, "
-                   "p_bin_day, e_bin")
+                   "p_bin_day, e_bin and m_bin_err [Msun]")
     s.add_argument("--out", required=True, help="output folder (new or empty; an interrupted "
                    "search in it is resumed)")
     s.add_argument("--from-archive", metavar="CACHE",
