@@ -91,7 +91,8 @@ def search_batch(index: int, seed: int, *, shards: str, parts: str, threshold: f
                                      span=_data_spans(rows))
     orbits = np.stack([res.one.period_day[:, 0], res.one.ecc[:, 0], res.one.t_peri_day[:, 0]], 1)
     alpha = np.array(source_selection(rows, orbits, isb, threshold, span))
-    seen = binary_seen(np.asarray(res.delta_chi2_orbit), orbits[:, 0], p_bin, threshold)
+    seen = binary_seen(np.asarray(res.delta_chi2_orbit), orbits[:, 0],
+                       np.asarray(res.two.period_day[:, 0]), p_bin, threshold)
     alpha[~seen] = np.inf  # no planet passes the rule where the binary's orbit does not show
     out["binary_seen"] = seen.tolist()
     parts = Path(parts)

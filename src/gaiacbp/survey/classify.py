@@ -38,19 +38,22 @@ def passes_rule(delta_planet, delta_orbit, p_inner_day, p_bin_day, threshold: fl
                      period_tolerance=period_tolerance)
 
 
-def binary_seen(delta_orbit, p_first_day, p_bin_day, threshold: float, *,
+def binary_seen(delta_orbit, p_first_day, p_inner_day, p_bin_day, threshold: float, *,
                 period_tolerance: float = PERIOD_TOLERANCE) -> np.ndarray:
     """Whether each source's data show its binary's orbit — the first orbit significant and,
-    where the binary's period is known, at that period: the rule can pass only where the inner
-    orbit of the two-orbit model is the binary's, so a source whose binary does not show has
+    where the binary's period is known, the one-orbit model's orbit or the two-orbit model's
+    inner orbit at that period (a strong planet takes the one-orbit model's place): the rule can
+    pass only where the inner orbit is the binary's, so a source whose binary does not show has
     no detectable planet (its own selection is 0, :mod:`.selection`)."""
     orbit = np.nan_to_num(np.asarray(delta_orbit, float), nan=-np.inf) > threshold
     p_bin = np.asarray(p_bin_day, float)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        r = np.abs(np.log(np.asarray(p_first_day, float) / p_bin))
-    at = np.where(np.isfinite(p_bin), np.nan_to_num(r, nan=np.inf) <= np.log(period_tolerance),
-                  True)
-    return orbit & at
+
+    def at(p):
+        with np.errstate(invalid="ignore", divide="ignore"):
+            r = np.abs(np.log(np.asarray(p, float) / p_bin))
+        return np.nan_to_num(r, nan=np.inf) <= np.log(period_tolerance)
+
+    return orbit & np.where(np.isfinite(p_bin), at(p_first_day) | at(p_inner_day), True)
 
 
 def classify(passes, delta_orbit, p_first_day, p_planet_day, threshold: float, *,

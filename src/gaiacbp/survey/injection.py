@@ -95,8 +95,8 @@ def injection_batch(index: int, seed: int, *, shards: str, threshold: float, spa
                      np.asarray(res.two.period_day[:, 0]), host["p_bin_day"], threshold)
     near = np.abs(np.log(np.asarray(res.two.period_day[:, 1]) / pl["period"])) <= math.log(
         PERIOD_TOLERANCE)
-    seen = binary_seen(np.asarray(base.delta_chi2_orbit), orbits[:, 0], host["p_bin_day"],
-                       threshold)
+    seen = binary_seen(np.asarray(base.delta_chi2_orbit), orbits[:, 0],
+                       np.asarray(base.two.period_day[:, 0]), host["p_bin_day"], threshold)
     pred_at = np.where(seen, pred_at, 0.0)
     plx = 1e3 / np.asarray(host["distance_pc"])
     mass = np.asarray(planet_mass_from_reflex(alpha, plx, pl["period"],
