@@ -144,3 +144,14 @@ def test_search_json_records_the_settings(tmp_path):
     _claim(tmp_path / "r", {"settings": s.__dict__, "inputs": [], "hosts": "h"})
     assert json.loads((tmp_path / "r" / "search.json").read_text())["settings"]["threshold"] \
         == 55.0
+
+
+def test_binary_seen_by_either_model():
+    from gaiacbp.survey import binary_seen
+
+    d_orbit = np.array([500.0, 500.0, 500.0, 20.0, 500.0])
+    p_first = np.array([30.0, 400.0, 400.0, 30.0, 400.0])  # a strong planet: 400 d
+    p_inner = np.array([30.0, 30.5, 90.0, 30.0, 90.0])
+    p_bin = np.array([30.0, 30.0, 30.0, 30.0, np.nan])
+    assert binary_seen(d_orbit, p_first, p_inner, p_bin, 60.0).tolist() == [
+        True, True, False, False, True]

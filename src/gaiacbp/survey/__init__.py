@@ -16,7 +16,7 @@ selection's levels) below and the inference above, which reads what it writes.
 * :mod:`.search` — :func:`run_search`, the whole road.
 """
 
-from .classify import CLASSES, classify, passes_rule
+from .classify import CLASSES, binary_seen, classify, passes_rule
 from .detections import detection_table
 from .hosts import STELLAR_MASS_MSUN, Hosts, check_stellar_mass, read_hosts
 from .search import SearchSettings, run_search
@@ -28,6 +28,7 @@ __all__ = [
     "Hosts",
     "SearchSettings",
     "alpha_limits",
+    "binary_seen",
     "check_stellar_mass",
     "classify",
     "detection_table",
