@@ -13,6 +13,7 @@ every 0.5 s. Stored in ``benchmarks/results/search_scale.json``.
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 import threading
@@ -77,6 +78,7 @@ def main() -> None:
     work = Path(a.work) / str(a.sources)
     epochs, hosts = replicate(Path(a.mock), a.sources, work)
     out = work / "search"
+    shutil.rmtree(out, ignore_errors=True)  # a fresh search, not a resumed one
     cmd = [sys.executable, "-m", "gaiacbp.cli.main", "search", str(epochs), "--hosts",
            str(hosts), "--out", str(out), "--workers", str(a.workers), "--nulls", str(a.nulls),
            "--no-plots", "--json"]

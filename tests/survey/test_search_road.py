@@ -62,7 +62,7 @@ def test_mock_search_fit_road(tmp_path):
     assert cols["selection"].alpha_lim.shape == (len(cols["id"]), 16, 16)
     if found:
         survey = survey_arrays(cols)
-        host, det = read_detections(det_path, cols["id"])
+        det, host = read_detections(det_path, cols["id"])
         prepare_data(survey, host, det, model)
     # a kill, then the same command: the stored batches are reused, the outputs identical
     before = {f: (s / f).read_bytes() for f in ("survey.ecsv", "candidates.ecsv")}
@@ -101,8 +101,14 @@ def test_prerelease_sources_classified_as_epochs_fit_sees_them(tmp_path):
     assert set(cand) == set(fit)
     for sid, r in fit.items():
         assert cand[sid]["delta_chi2_planet"] == pytest.approx(r["delta_chi2"], rel=1e-6)
+        # no binary period given: the rule is the planet's Δχ² with a significant first orbit
+        assert bool(cand[sid]["passes_rule"]) == (r["detected"] and bool(
+            cand[sid]["delta_chi2_orbit"] > 50)), sid
     assert cand[GAIA_4]["classification"] == "binary"  # its 570-d orbit, nothing beyond
-    assert cand[HD_114762]["classification"] == "binary"
+    # HD 114762 (a bright star whose CCD errors are too small, docs/astrometry.md §4) shows a
+    # second orbit above Δχ² = 50, as epochs fit finds: a candidate when taken as a binary
+    assert cand[HD_114762]["classification"] == (
+        "circumbinary_candidate" if fit[HD_114762]["detected"] else "binary")
     assert cand[GAIA_BH3]["classification"] == "acceleration"  # longer than DR4's span
     quiet = {sid for sid, r in fit.items() if r["solution_type"] == "five_param"}
     assert len(quiet) == 9
