@@ -13,7 +13,9 @@
   the model's likelihood cannot take (no mass sample in its support, a host where no planet
   is detectable) listed in the report instead (:func:`within_support`);
 * ``candidates.ecsv`` — every searched source: its Δχ², the threshold and its error, UWE and
-  F2 of the five-parameter model, its classification (:mod:`.classify`) and the fitted orbits;
+  F2 of the five-parameter model, its classification (:mod:`.classify`), whether it passes the
+  rule, whether its binary shows (:func:`.classify.binary_seen`; if not, its own selection is
+  0) and is in the detections, and the fitted orbits;
 * ``report.json`` — counts, the sources not searched and why, the threshold with its classes.
 """
 
@@ -54,6 +56,7 @@ def candidates_table(results, threshold: dict) -> QTable:
     t["f2"] = _column(results, "f2")
     t["classification"] = _column(results, "classification", str)
     t["passes_rule"] = _column(results, "passes_rule", bool)
+    t["binary_seen"] = _column(results, "binary_seen", bool)
     for key, unit in ORBIT_COLUMNS.items():
         t[key] = _column(results, key) * (unit or 1)
     return t
