@@ -110,7 +110,8 @@ def test_prerelease_sources_classified_as_epochs_fit_sees_them(tmp_path):
     assert cand[HD_114762]["classification"] == (
         "circumbinary_candidate" if fit[HD_114762]["detected"] else "binary")
     assert cand[GAIA_BH3]["classification"] == "acceleration"  # longer than DR4's span
-    quiet = {sid for sid, r in fit.items() if r["solution_type"] == "five_param"}
+    quiet = {sid for sid, r in fit.items()
+             if r["chi2"]["five_param"] - r["chi2"]["one_orbit"] <= 50}  # no significant orbit
     assert len(quiet) == 9
     assert all(cand[sid]["classification"] == "no_orbit" for sid in quiet)
 
