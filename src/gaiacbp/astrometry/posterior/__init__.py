@@ -23,7 +23,7 @@ One method per file over a shared core:
   :func:`epoch_model`.
 
 The detections' catalogue rows drawn from these samples:
-:func:`gaiacbp.inference.catalogue.detection_table`.
+:func:`gaiacbp.survey.detections.detection_table`.
 """
 
 from .core import (

@@ -45,7 +45,7 @@ which turns the fitting prior of the planet's orbit into one uniform in M_p (giv
 uniform in P_p (on the search range) and uniform in (cos i_p, Ω_p) — isotropic — with every
 other parameter's prior unchanged. The
 planet's normal is then isotropic whatever the binary's prior, so Φ has the interim prior
-p(Φ) ∝ sin Φ. :func:`gaiacbp.inference.catalogue.detection_table` resamples with these weights
+p(Φ) ∝ sin Φ. :func:`gaiacbp.survey.detections.detection_table` resamples with these weights
 (systematic resampling, :func:`resample_indices`) and reports their effective sample fraction
 (``weight_ess``: low for nearly face-on planets, where 1/sin² i varies fast).
 
@@ -54,7 +54,7 @@ node is unwrapped about its circular mean over the draws (:func:`unwrap_nodes`),
 Φ₁ (nodes as fitted) and Φ₂ (one node flipped) follow from
 :func:`gaiacbp.population.inclination.mutual_inclination_candidates`
 (:func:`mutual_inclinations`), and the ``phi_samples`` of the table
-(:func:`gaiacbp.inference.catalogue.detection_table`) take either with probability ½ (the data
+(:func:`gaiacbp.survey.detections.detection_table`) take either with probability ½ (the data
 cannot tell them apart).
 
 Units: mas, mas/yr, days (t from J2017.5), M☉ for the binary, M_J for planets; radians inside,
