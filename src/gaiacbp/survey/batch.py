@@ -35,7 +35,8 @@ from .selection import source_selection
 from .shards import load_shard
 
 
-def _fit_shard(shards, index: int, span: float):
+def fit_shard(shards, index: int, span: float):
+    """Shard ``index``: its ids, padded rows, hosts, binary flags and the cascade's fits."""
     ids, ep, host = load_shard(shards, index)
     rows = pad_epochs(ep, n_max=fit_width(max(len(e.t) for e in ep)))
     isb = np.ones(len(ids), bool)
@@ -45,7 +46,7 @@ def _fit_shard(shards, index: int, span: float):
 def null_batch(index: int, seed: int, *, shards: str, shard_of_batch: list, n_per_source: int,
                span: float) -> dict:
     """Null Δχ² of the sources of shard ``shard_of_batch[index]`` (module docstring)."""
-    ids, rows, _, isb, res = _fit_shard(shards, shard_of_batch[index], span)
+    ids, rows, _, isb, res = fit_shard(shards, shard_of_batch[index], span)
     null = null_statistics(batch_key(seed, index), res, rows, isb, n_null=n_per_source,
                            span=span)
     return {"n_transits": np.asarray(res.n_obs).tolist(), "null_delta_chi2": null.tolist()}
@@ -78,7 +79,7 @@ def search_batch(index: int, seed: int, *, shards: str, parts: str, threshold: f
                  span: float, n_samples: int, period_ratio: float | None = None,
                  period_tolerance: float = PERIOD_TOLERANCE) -> dict:
     """Search the sources of shard ``index`` at the Δχ² ``threshold`` (module docstring)."""
-    ids, rows, host, isb, res = _fit_shard(shards, index, span)
+    ids, rows, host, isb, res = fit_shard(shards, index, span)
     out = _orbit_table(res, ids, rows, span)
     p_bin = np.asarray(host["p_bin_day"], float)
     ok = passes_rule(np.asarray(res.delta_chi2_planet), np.asarray(res.delta_chi2_orbit),
@@ -88,7 +89,7 @@ def search_batch(index: int, seed: int, *, shards: str, parts: str, threshold: f
     out["classification"] = classify(ok, np.asarray(res.delta_chi2_orbit),
                                      np.asarray(res.one.period_day[:, 0]),
                                      np.asarray(res.two.period_day[:, 1]), threshold,
-                                     span=_data_spans(rows))
+                                     span=data_spans(rows))
     orbits = np.stack([res.one.period_day[:, 0], res.one.ecc[:, 0], res.one.t_peri_day[:, 0]], 1)
     alpha = np.array(source_selection(rows, orbits, isb, threshold, span))
     seen = binary_seen(np.asarray(res.delta_chi2_orbit), orbits[:, 0],
@@ -108,7 +109,8 @@ def search_batch(index: int, seed: int, *, shards: str, parts: str, threshold: f
     return out
 
 
-def _data_spans(rows: EpochBatch) -> np.ndarray:
+def data_spans(rows: EpochBatch) -> np.ndarray:
+    """Each padded row's data span [d]."""
     t = np.where(rows.mask, rows.t, np.nan)
     return np.nanmax(t, 1) - np.nanmin(t, 1)
 
@@ -137,4 +139,4 @@ def _write_detections(path: Path, rows: EpochBatch, res, det, ids, host, key, sp
     os.replace(tmp, path)
 
 
-__all__ = ["null_batch", "search_batch"]
+__all__ = ["data_spans", "fit_shard", "null_batch", "search_batch"]

@@ -23,15 +23,14 @@ import math
 import jax
 import numpy as np
 
-from gaiacbp.astrometry.detection import fit_rows, fit_width
-from gaiacbp.astrometry.epochs import pad_epochs
+from gaiacbp.astrometry.detection import fit_rows
 from gaiacbp.astrometry.injection import PERIOD_TOLERANCE
 from gaiacbp.astrometry.model import orbit_columns, planet_mass_from_reflex, thiele_innes
 from gaiacbp.campaign import batch_key
 
+from .batch import data_spans, fit_shard
 from .classify import binary_seen, passes_rule
 from .selection import detection_curve, period_nodes, unit_noncentralities
-from .shards import load_shard
 
 K_MIN: float = 3.0  # the shortest injected period, in binary periods
 
@@ -63,15 +62,11 @@ def injection_batch(index: int, seed: int, *, shards: str, threshold: float, spa
                     shard_count: int) -> dict:
     """One injection into every source of shard ``index`` mod ``shard_count`` (module
     docstring; batch ``index`` draws its planets from its own key)."""
-    ids, ep, host = load_shard(shards, index % shard_count)
-    rows = pad_epochs(ep, n_max=fit_width(max(len(e.t) for e in ep)))
+    ids, rows, host, isb, base = fit_shard(shards, index % shard_count, span)
     n = len(ids)
-    isb = np.ones(n, bool)
-    base = fit_rows(*rows, isb, span)
     orbits = np.stack([base.one.period_day[:, 0], base.one.ecc[:, 0],
                        base.one.t_peri_day[:, 0]], 1)
-    t = np.where(rows.mask, rows.t, np.nan)
-    data_span = np.nanmax(t, 1) - np.nanmin(t, 1)
+    data_span = data_spans(rows)
     p_bin = np.where(np.isfinite(host["p_bin_day"]), host["p_bin_day"], orbits[:, 0])
     pl = _planets(batch_key(seed, index), n, p_bin, data_span)
     lam = _interp_lambda(unit_noncentralities(rows, orbits, isb, span), pl["period"], span)
